@@ -1,0 +1,66 @@
+"""motionzoo: recurrent models of motion capture data, after Khan et al. (2017).
+
+BVH files become joint positions, 200-frame windows train stacked LSTMs to
+predict the next frame, generation feeds each prediction back, and IJV / MID /
+energy measure how real the result is.
+
+Importing motionzoo selects Keras' torch backend when ``KERAS_BACKEND`` is unset
+and calls ``torch.set_flush_denormal(True)`` (denormals slow the paper's LSTMs
+12-16x on CPU). Public names are loaded lazily, so ``import motionzoo`` is cheap.
+
+Example:
+    >>> import motionzoo
+    >>> motion = motionzoo.read_bvh("01_01.bvh")            # doctest: +SKIP
+    >>> motion.positions().shape                            # doctest: +SKIP
+    (2752, 31, 3)
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from motionzoo._backend import BackendError, ensure_torch_backend
+
+ensure_torch_backend()
+
+__version__ = "0.1.0"
+
+# public name -> module that defines it
+_EXPORTS = {
+    "BVHError": "motionzoo.bvh",
+    "Motion": "motionzoo.bvh",
+    "Skeleton": "motionzoo.bvh",
+    "read_bvh": "motionzoo.bvh",
+    "write_bvh": "motionzoo.bvh",
+    "positions_to_bvh": "motionzoo.bvh",
+    "MotionSequence": "motionzoo.data",
+    "Normalizer": "motionzoo.data",
+    "split": "motionzoo.data",
+    "build": "motionzoo.models",
+    "list_models": "motionzoo.models",
+    "get_config": "motionzoo.models",
+    "register_model": "motionzoo.models",
+    "generate": "motionzoo.synthesis",
+    "evaluate_models": "motionzoo.evaluation",
+    "MotionQuality": "motionzoo.callbacks",
+}
+_SUBMODULES = ("bvh", "data", "datasets", "models", "metrics", "callbacks", "synthesis",
+               "evaluation", "plots", "cli")
+
+__all__ = sorted(_EXPORTS) + list(_SUBMODULES) + ["BackendError", "__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    if name in _SUBMODULES:
+        module = importlib.import_module(f"motionzoo.{name}")
+        globals()[name] = module
+        return module
+    raise AttributeError(f"module 'motionzoo' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

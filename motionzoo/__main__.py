@@ -1,0 +1,3 @@
+from motionzoo.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,33 @@
+"""Shared fixtures. Real BVH files live outside the repository (never copied in)."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+import motionzoo  # noqa: F401  (selects the torch backend before any test imports keras)
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def bvh_data_dir() -> Path:
+    """Where the shared real BVH files are: $MOTIONZOO_BVH_DIR, default ../shared/data/bvh."""
+    return Path(os.environ.get("MOTIONZOO_BVH_DIR", REPO_ROOT.parent / "shared" / "data" / "bvh"))
+
+
+@pytest.fixture(scope="session")
+def bvh_dir() -> Path:
+    """The real-data directory; skips outside CI when it is absent, fails under CI."""
+    path = bvh_data_dir()
+    if not path.is_dir():
+        if os.environ.get("CI"):
+            pytest.fail(f"real BVH data not found at {path} (set MOTIONZOO_BVH_DIR)")
+        pytest.skip(f"real BVH data not found at {path} (set MOTIONZOO_BVH_DIR)")
+    return path
+
+
+@pytest.fixture(scope="session")
+def bvh_files(bvh_dir: Path) -> list[Path]:
+    """Every real BVH file, sorted."""
+    return sorted(bvh_dir.rglob("*.bvh"))
