@@ -1,0 +1,345 @@
+"""Motion generation: continue a seed window frame by frame, and save the result.
+
+Two schemes produce the same first frame (``model.predict(seed)``):
+
+- ``mode="window"`` is the paper's scheme (Khan et al. 2017, section 3): predict the
+  next frame from the window, append it, drop the oldest frame and run the whole
+  window again. Each new frame costs a full ``T``-step pass.
+- ``mode="stateful"`` runs the seed through the model once, one recurrent
+  ``model.step`` per seed frame, then feeds each prediction back with one more
+  ``step``, carrying the recurrent state. Each new frame costs one step, about
+  ``T`` times less (``benchmarks/generation.py`` prints the ratio).
+
+The two are not the same function after the first frame: the window scheme
+restarts the recurrent state from zero on a window that has lost its oldest
+frame, while the stateful scheme keeps the whole history. For an LSTM whose
+forget gates let the memory of the dropped frames fade within the window the
+difference is tiny (an untrained paper LSTM: below 1e-6 over hundreds of
+frames); a trained model with long memory can drift apart. Use ``"window"``
+to reproduce the paper's numbers and ``"stateful"`` for speed.
+
+Example:
+    >>> import numpy as np, motionzoo
+    >>> model = motionzoo.build("lstm1", input_dim=6, units=8)          # doctest: +SKIP
+    >>> seed = np.zeros((4, 20, 6), "float32")
+    >>> motionzoo.generate(model, seed, 10, mode="stateful").shape     # doctest: +SKIP
+    (4, 10, 6)
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any, Sequence
+
+import keras
+import numpy as np
+from keras import ops
+
+__all__ = ["generate", "save_npz", "load_npz", "MODES"]
+
+MODES = ("auto", "window", "stateful")
+
+# verbose="auto" shows a progress bar when stdout is a terminal and the run
+# costs at least this many recurrent time steps (window: frames x T per chunk).
+_AUTO_PROGBAR_STEPS = 20_000
+
+
+def _no_grad():
+    """Inference context: no autograd graph (torch), nothing elsewhere."""
+    if keras.backend.backend() == "torch":
+        import torch
+
+        return torch.no_grad()
+    return contextlib.nullcontext()
+
+
+def _supports_stateful(model: Any) -> bool:
+    return callable(getattr(model, "step", None)) and callable(
+        getattr(model, "get_initial_state", None))
+
+
+def _last_frame(y):
+    """(B, 3J) from a "last" model, the last time step from a "sequence" model."""
+    return y[:, -1] if len(y.shape) == 3 else y
+
+
+def _check_seed(seed: Any) -> tuple[np.ndarray, bool]:
+    arr = np.asarray(seed)
+    if arr.ndim not in (2, 3):
+        raise ValueError(
+            "generate: seed must be (N, T, 3J) or (T, 3J) frames; "
+            f"found an array of shape {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.number):
+        raise ValueError(f"generate: seed must be numeric; found dtype {arr.dtype}")
+    single = arr.ndim == 2
+    if single:
+        arr = arr[None]
+    if arr.shape[1] < 1 or arr.shape[2] < 1:
+        raise ValueError(f"generate: seed needs at least one frame and one feature; "
+                         f"found shape {np.asarray(seed).shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("generate: seed contains NaN or inf values")
+    return arr, single
+
+
+def _resolve_verbose(verbose: Any, work_steps: int) -> int:
+    if verbose == "auto":
+        tty = hasattr(sys.stdout, "isatty") and sys.stdout.isatty()
+        return int(tty and work_steps >= _AUTO_PROGBAR_STEPS)
+    if verbose in (0, 1, 2, True, False):
+        return int(verbose)
+    raise ValueError(f"generate: verbose must be 'auto', 0, 1 or 2; found {verbose!r}")
+
+
+def _check_prediction(y, dim: int):
+    if len(y.shape) != 2 or int(y.shape[-1]) != dim:
+        raise ValueError(
+            f"generate: the model predicts frames of shape {tuple(y.shape)} but the seed has "
+            f"{dim} features per frame; generation feeds predictions back, so the model must "
+            f"map (B, T, {dim}) to (B, {dim}) or (B, T, {dim})")
+    return y
+
+
+def _window_chunk(model, x, n_frames: int, progbar, done: int):
+    """Paper scheme on one chunk: (B, T, D) tensor -> list of n_frames (B, D) tensors."""
+    out, dim = [], int(x.shape[-1])
+    for i in range(n_frames):
+        y = _last_frame(model(x, training=False))
+        if i == 0:
+            _check_prediction(y, dim)
+        out.append(y)
+        # drop the oldest frame, append the prediction
+        x = ops.concatenate([x[:, 1:], ops.expand_dims(y, 1)], axis=1)
+        if progbar is not None:
+            progbar.update(done + i + 1)
+    return out
+
+
+def _stateful_chunk(model, x, n_frames: int, progbar, done: int):
+    """Seed once through ``step``, then one ``step`` per new frame carrying the state."""
+    batch, length = int(x.shape[0]), int(x.shape[1])
+    states = model.get_initial_state(batch)
+    y = None
+    for t in range(length):
+        y, states = model.step(x[:, t], states)
+    out = [_check_prediction(_last_frame(y), int(x.shape[-1]))]
+    if progbar is not None:
+        progbar.update(done + 1)
+    for i in range(1, n_frames):
+        y, states = model.step(out[-1], states)
+        out.append(_last_frame(y))
+        if progbar is not None:
+            progbar.update(done + i + 1)
+    return out
+
+
+def generate(
+    model: Any,
+    seed: np.ndarray,
+    n_frames: int,
+    *,
+    mode: str = "auto",
+    batch_size: int = 32,
+    normalizer: Any = None,
+    verbose: Any = "auto",
+) -> np.ndarray:
+    """Continue seed windows by ``n_frames`` predicted frames each.
+
+    Args:
+        model: a ``keras.Model`` mapping (B, T, 3J) to the next frame (B, 3J), or to
+            (B, T, 3J) when its ``output_mode`` is ``"sequence"`` (then the last
+            time step is the prediction). Zoo models (``motionzoo.models.MotionModel``)
+            also offer ``get_initial_state(batch_size)`` and ``step(frame, states)``,
+            which ``mode="stateful"`` needs.
+        seed: (N, T, 3J) seed windows, or one window (T, 3J), in raw (un-normalised)
+            units.
+        n_frames: how many frames to generate per seed (>= 0).
+        mode: ``"window"`` (the paper's scheme, re-runs the whole window per frame),
+            ``"stateful"`` (one recurrent step per frame; about T times faster), or
+            ``"auto"`` (the default): stateful when the model offers ``step`` and
+            ``get_initial_state``, window otherwise. The two agree on the first
+            frame and differ slightly afterwards (see the module docstring); use
+            ``"window"`` to reproduce the paper.
+        batch_size: seeds processed together; bounds memory.
+        normalizer: optional fitted ``motionzoo.data.Normalizer`` (anything with
+            ``transform`` / ``inverse_transform`` on (..., 3J) arrays) the model was
+            trained with: the seed is transformed on the way in and the generated
+            frames are inverse-transformed on the way out.
+        verbose: ``"auto"`` shows a ``keras.utils.Progbar`` (counting generated
+            frames) when stdout is a terminal and the run is long; 0 never, 1 always.
+
+    Returns:
+        float32 array (N, n_frames, 3J) in raw units, or (n_frames, 3J) when ``seed``
+        was a single (T, 3J) window. The seed frames are not included.
+
+    Raises:
+        ValueError: bad seed shape / values, unknown ``mode``, negative ``n_frames``,
+            or ``mode="stateful"`` for a model without ``step``.
+
+    Example:
+        >>> frames = generate(model, seeds, 400, mode="window")   # doctest: +SKIP
+        >>> frames.shape                                          # doctest: +SKIP
+        (500, 400, 192)
+    """
+    if mode not in MODES:
+        raise ValueError(f"generate: mode must be one of {MODES}; found {mode!r}")
+    if isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 0:
+        raise ValueError(f"generate: n_frames must be an integer >= 0; found {n_frames!r}")
+    n_frames = int(n_frames)
+    if isinstance(batch_size, bool) or int(batch_size) != batch_size or batch_size < 1:
+        raise ValueError(f"generate: batch_size must be an integer >= 1; found {batch_size!r}")
+    batch_size = int(batch_size)
+    arr, single = _check_seed(seed)
+    if mode == "auto":
+        mode = "stateful" if _supports_stateful(model) else "window"
+    elif mode == "stateful" and not _supports_stateful(model):
+        raise ValueError(
+            f"generate: mode='stateful' needs a model with step(frame, states) and "
+            f"get_initial_state(batch_size) (a motionzoo.models.MotionModel); "
+            f"{type(model).__name__} has none. Use mode='window', which works with any "
+            f"keras model mapping (B, T, 3J) to the next frame.")
+
+    n_seeds, length, dim = arr.shape
+    if normalizer is not None:
+        arr = normalizer.transform(arr)
+    arr = np.ascontiguousarray(arr, dtype=np.float32)
+    result = np.empty((n_seeds, n_frames, dim), dtype=np.float32)
+    if n_frames == 0 or n_seeds == 0:
+        return result[0] if single else result
+
+    n_chunks = -(-n_seeds // batch_size)
+    per_frame = length if mode == "window" else 1
+    work = n_chunks * (n_frames * per_frame + (length if mode == "stateful" else 0))
+    show = _resolve_verbose(verbose, work)
+    progbar = (keras.utils.Progbar(n_chunks * n_frames, verbose=show, unit_name="frame")
+               if show else None)
+    run_chunk = _window_chunk if mode == "window" else _stateful_chunk
+
+    with _no_grad():
+        for c, start in enumerate(range(0, n_seeds, batch_size)):
+            x = ops.convert_to_tensor(arr[start:start + batch_size])
+            frames = run_chunk(model, x, n_frames, progbar, c * n_frames)
+            # one device -> host transfer per chunk
+            out = ops.convert_to_numpy(ops.stack(frames, axis=1))
+            result[start:start + batch_size] = out
+    if normalizer is not None:
+        result = np.asarray(normalizer.inverse_transform(result), dtype=np.float32)
+    return result[0] if single else result
+
+
+def save_npz(
+    path: str | os.PathLike,
+    positions: np.ndarray,
+    *,
+    fps: float,
+    joint_names: Sequence[str] | None = None,
+    parents: Sequence[int] | None = None,
+    seed_frames: int = 0,
+    cm_per_unit: float | None = None,
+) -> Path:
+    """Save generated (or any) joint positions as a ``.npz`` file, atomically.
+
+    The file holds ``positions`` float32 (..., F, J, 3) (joint-major features are
+    reshaped, so (N, F, 3J) becomes (N, F, J, 3)), ``fps``, ``seed_frames`` (how many
+    leading frames of each sequence are seed rather than generated), and when given
+    ``joint_names`` (J,), ``parents`` (J,) and ``cm_per_unit``. It is written to a
+    temporary file next to ``path`` and renamed, so a failed write never leaves a
+    half file. Read it back with :func:`load_npz` or ``numpy.load``.
+
+    Args:
+        path: destination; ``.npz`` is not appended.
+        positions: (F, J, 3), (F, 3J), (N, F, J, 3) or (N, F, 3J) positions.
+        fps: frames per second (> 0).
+        joint_names: optional joint names, one per joint.
+        parents: optional parent index per joint (-1 for the root).
+        seed_frames: number of leading seed frames in each sequence (0 = all generated).
+        cm_per_unit: optional unit scale (centimetres per position unit).
+
+    Returns:
+        The path written.
+
+    Example:
+        >>> frames = generate(model, seeds, 400)                          # doctest: +SKIP
+        >>> save_npz("gen.npz", frames, fps=120, parents=ds.parents)      # doctest: +SKIP
+    """
+    pos = np.asarray(positions)
+    if not np.issubdtype(pos.dtype, np.number):
+        raise ValueError(f"save_npz: positions must be numeric; found dtype {pos.dtype}")
+    n_joints = None
+    if joint_names is not None:
+        n_joints = len(joint_names)
+    elif parents is not None:
+        n_joints = len(parents)
+    if pos.ndim >= 3 and pos.shape[-1] == 3 and (n_joints is None or pos.shape[-2] == n_joints):
+        if pos.ndim not in (3, 4):
+            raise ValueError(f"save_npz: positions must be (F, J, 3) or (N, F, J, 3); "
+                             f"found shape {pos.shape}")
+    elif pos.ndim in (2, 3) and pos.shape[-1] % 3 == 0:
+        pos = pos.reshape(pos.shape[:-1] + (pos.shape[-1] // 3, 3))
+    else:
+        raise ValueError(f"save_npz: positions must be (..., F, J, 3) or (..., F, 3J); "
+                         f"found shape {pos.shape}")
+    if n_joints is not None and pos.shape[-2] != n_joints:
+        raise ValueError(f"save_npz: positions have {pos.shape[-2]} joints but "
+                         f"joint_names/parents name {n_joints}")
+    if not (fps > 0):
+        raise ValueError(f"save_npz: fps must be > 0; found {fps!r}")
+    if not 0 <= int(seed_frames) <= pos.shape[-3]:
+        raise ValueError(f"save_npz: seed_frames must be in [0, {pos.shape[-3]}]; "
+                         f"found {seed_frames!r}")
+    data: dict[str, np.ndarray] = {
+        "positions": pos.astype(np.float32),
+        "fps": np.float64(fps),
+        "seed_frames": np.int64(seed_frames),
+    }
+    if joint_names is not None:
+        data["joint_names"] = np.asarray([str(n) for n in joint_names], dtype=str)
+    if parents is not None:
+        par = np.asarray(parents, dtype=np.int64)
+        if par.shape != (pos.shape[-2],):
+            raise ValueError(f"save_npz: parents must have one entry per joint "
+                             f"({pos.shape[-2]}); found shape {par.shape}")
+        data["parents"] = par
+    if cm_per_unit is not None:
+        data["cm_per_unit"] = np.float64(cm_per_unit)
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **data)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def load_npz(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a file written by :func:`save_npz` into a dict of plain values.
+
+    Returns:
+        ``{"positions": float32 (..., F, J, 3), "fps": float, "seed_frames": int}``
+        plus ``"joint_names"`` (list[str]), ``"parents"`` (int64 array) and
+        ``"cm_per_unit"`` (float) when saved.
+    """
+    with np.load(path, allow_pickle=False) as f:
+        if "positions" not in f or "fps" not in f:
+            raise ValueError(f"load_npz: {path} has no 'positions'/'fps' arrays; "
+                             f"found {sorted(f.files)}")
+        out: dict[str, Any] = {
+            "positions": f["positions"],
+            "fps": float(f["fps"]),
+            "seed_frames": int(f["seed_frames"]) if "seed_frames" in f else 0,
+        }
+        if "joint_names" in f:
+            out["joint_names"] = [str(n) for n in f["joint_names"]]
+        if "parents" in f:
+            out["parents"] = f["parents"]
+        if "cm_per_unit" in f:
+            out["cm_per_unit"] = float(f["cm_per_unit"])
+    return out
