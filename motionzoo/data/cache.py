@@ -1,0 +1,113 @@
+"""On-disk cache of joint positions computed from BVH files.
+
+Each entry is an ``.npz`` holding one file's float32 positions (F, J, 3), its
+skeleton and frame time, keyed by the BLAKE2b hash of the file's bytes plus the
+reading options. A changed file therefore hashes to a new key and is re-read.
+Entries are written atomically (temporary file, then ``os.replace``) and carry a
+checksum of their positions: a corrupt or truncated entry is detected, removed
+and rebuilt, never returned.
+
+The cache directory is ``cache_dir`` when given, else ``$MOTIONZOO_CACHE_DIR``,
+else ``~/.cache/motionzoo``.
+
+Example:
+    >>> cache = PositionCache("/tmp/mz-cache")               # doctest: +SKIP
+    >>> key = cache.key(b"...file bytes...", {"scale": 1.0})  # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+CACHE_VERSION = 1
+
+
+def default_cache_dir() -> Path:
+    """``$MOTIONZOO_CACHE_DIR`` if set, else ``~/.cache/motionzoo``."""
+    env = os.environ.get("MOTIONZOO_CACHE_DIR")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "motionzoo"
+
+
+def file_digest(data: bytes) -> str:
+    """BLAKE2b (32-byte) hex digest of a file's contents."""
+    return hashlib.blake2b(data, digest_size=32).hexdigest()
+
+
+def _array_digest(a: np.ndarray) -> str:
+    return hashlib.blake2b(np.ascontiguousarray(a).tobytes(), digest_size=16).hexdigest()
+
+
+class PositionCache:
+    """A directory of cached per-file positions.
+
+    Args:
+        directory: where entries live; ``None`` for :func:`default_cache_dir`.
+    """
+
+    def __init__(self, directory: str | os.PathLike | None = None) -> None:
+        self.directory = Path(directory).expanduser() if directory is not None else default_cache_dir()
+
+    def key(self, content_digest: str, options: dict[str, Any]) -> str:
+        """The entry key for a file's content digest and the reading options."""
+        blob = json.dumps({"v": CACHE_VERSION, "digest": content_digest, "options": options},
+                          sort_keys=True).encode()
+        return hashlib.blake2b(blob, digest_size=20).hexdigest()
+
+    def path(self, key: str) -> Path:
+        return self.directory / f"positions-{key}.npz"
+
+    def load(self, key: str) -> dict[str, Any] | None:
+        """The entry for ``key``, or None when absent or unreadable (then it is removed)."""
+        path = self.path(key)
+        if not path.is_file():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(bytes(z["meta"]).decode())
+                positions = z["positions"]
+            if meta.get("version") != CACHE_VERSION or meta.get("key") != key:
+                raise ValueError("version or key mismatch")
+            if list(positions.shape) != meta["shape"] or positions.dtype != np.float32:
+                raise ValueError("shape or dtype mismatch")
+            if _array_digest(positions) != meta["checksum"]:
+                raise ValueError("checksum mismatch")
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile,
+                json.JSONDecodeError, UnicodeDecodeError):
+            # corrupt, truncated or foreign: drop it so the caller rebuilds it
+            try:
+                path.unlink()
+            except OSError:
+                pass
+            return None
+        return {"positions": positions, "skeleton": meta["skeleton"], "frame_time": meta["frame_time"]}
+
+    def store(self, key: str, positions: np.ndarray, skeleton: dict[str, Any], frame_time: float) -> Path | None:
+        """Write an entry atomically; returns its path, or None if the directory is unwritable."""
+        positions = np.ascontiguousarray(positions, dtype=np.float32)
+        meta = {"version": CACHE_VERSION, "key": key, "shape": list(positions.shape),
+                "checksum": _array_digest(positions), "skeleton": skeleton, "frame_time": frame_time}
+        path = self.path(key)
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=self.directory)
+            try:
+                with os.fdopen(fd, "wb") as f:
+                    np.savez(f, positions=positions,
+                             meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
+                os.replace(tmp, path)
+            except BaseException:
+                try:
+                    os.unlink(tmp)
+                except OSError:
+                    pass
+                raise
+        except OSError:
+            return None  # a read-only cache must not stop training
+        return path

@@ -1,0 +1,243 @@
+"""Per-feature standardisation of motion frames, in scikit-learn's style.
+
+A :class:`Normalizer` is fitted on the training split only, then applied to
+training, validation and test data alike, and saved as plain JSON next to a
+model so that generation can undo it.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+_FORMAT = "motionzoo.Normalizer/1"
+
+
+class Normalizer:
+    """Standardise frames per feature: ``(x - mean_) / scale_``.
+
+    Parameters are set in ``__init__`` only; fitted state ends in an
+    underscore (``mean_``, ``scale_``, ``var_``, ``n_samples_seen_``), as in
+    scikit-learn's ``StandardScaler``. Features whose variance is (near) zero,
+    such as finger joints that never move, get ``scale_ = 1`` so that no NaN or
+    infinity can appear in either direction.
+
+    Args:
+        with_mean: subtract the per-feature mean.
+        with_std: divide by the per-feature standard deviation.
+        per_feature: one statistic per feature (3J of them, the default) or a
+            single mean and std shared by all features.
+        eps: a standard deviation at or below ``eps`` times the largest
+            absolute mean (or below ``eps`` when everything is zero) counts as
+            zero variance.
+
+    Example:
+        >>> import numpy as np
+        >>> x = np.array([[0.0, 5.0], [2.0, 5.0]])
+        >>> n = Normalizer().fit(x)
+        >>> n.transform(x).tolist()
+        [[-1.0, 0.0], [1.0, 0.0]]
+        >>> np.allclose(n.inverse_transform(n.transform(x)), x)
+        True
+    """
+
+    def __init__(self, with_mean: bool = True, with_std: bool = True,
+                 per_feature: bool = True, eps: float = 1e-6) -> None:
+        self.with_mean = with_mean
+        self.with_std = with_std
+        self.per_feature = per_feature
+        self.eps = eps
+
+    # ----------------------------------------------------------------- fitting
+    def fit(self, X: np.ndarray, sample_weight: np.ndarray | None = None) -> "Normalizer":
+        """Fit mean and scale on ``X`` of shape (..., n_features).
+
+        Args:
+            X: frames; every axis but the last is a sample axis.
+            sample_weight: optional non-negative weight per sample (the shape
+                of ``X`` without its last axis).
+
+        Returns:
+            self.
+        """
+        self._reset()
+        return self.partial_fit(X, sample_weight=sample_weight)
+
+    def partial_fit(self, X: np.ndarray, sample_weight: np.ndarray | None = None) -> "Normalizer":
+        """Update the statistics with another chunk of frames (streaming fit).
+
+        Chunks are merged exactly (Chan et al.'s pairwise update in float64),
+        so fitting in chunks equals fitting on their concatenation.
+        """
+        X = np.asarray(X)
+        if X.ndim < 1 or X.shape[-1] == 0:
+            raise ValueError(f"Normalizer.fit expects an array (..., n_features); got shape {X.shape}")
+        X2 = X.reshape(-1, X.shape[-1])
+        if sample_weight is None:
+            w = None
+            n = float(X2.shape[0])
+        else:
+            w = np.asarray(sample_weight, dtype=np.float64).reshape(-1)
+            if w.shape[0] != X2.shape[0]:
+                raise ValueError(f"sample_weight has {w.shape[0]} entries; X has {X2.shape[0]} samples")
+            n = float(w.sum())
+        if n <= 0:
+            return self
+        Xd = X2.astype(np.float64, copy=False)  # accumulate in float64: frames can be far from 0
+        if w is None:
+            mean = Xd.mean(axis=0)
+            m2 = np.square(Xd - mean).sum(axis=0)
+        else:
+            mean = (w @ Xd) / n
+            m2 = w @ np.square(Xd - mean)
+        if not self._fitted_any():
+            self.n_samples_seen_, self._mean64, self._m2 = n, mean, m2
+        else:
+            n0, mean0, m20 = self.n_samples_seen_, self._mean64, self._m2
+            tot = n0 + n
+            delta = mean - mean0
+            self._mean64 = mean0 + delta * (n / tot)
+            self._m2 = m20 + m2 + delta ** 2 * (n0 * n / tot)
+            self.n_samples_seen_ = tot
+        self._finalise(X.shape[-1])
+        return self
+
+    def _reset(self) -> None:
+        for name in ("n_samples_seen_", "_mean64", "_m2", "mean_", "var_", "scale_", "n_features_in_"):
+            if hasattr(self, name):
+                delattr(self, name)
+
+    def _fitted_any(self) -> bool:
+        return hasattr(self, "_mean64")
+
+    def _finalise(self, n_features: int) -> None:
+        mean = self._mean64
+        var = self._m2 / self.n_samples_seen_
+        if not self.per_feature:
+            # pooled over features: law of total variance
+            gmean = mean.mean()
+            var = np.full_like(var, (var + (mean - gmean) ** 2).mean())
+            mean = np.full_like(mean, gmean)
+        var = np.maximum(var, 0.0)
+        std = np.sqrt(var)
+        # zero variance relative to the data's magnitude -> scale 1 (never divide by ~0)
+        tol = self.eps * max(1.0, float(np.abs(mean).max(initial=0.0)))
+        scale = np.where(std <= tol, 1.0, std)
+        self.n_features_in_ = n_features
+        self.mean_ = mean if self.with_mean else np.zeros_like(mean)
+        self.var_ = var
+        self.scale_ = scale if self.with_std else np.ones_like(scale)
+
+    # --------------------------------------------------------------- applying
+    @property
+    def fitted(self) -> bool:
+        """Whether ``fit`` (or ``from_dict``) has set the statistics."""
+        return hasattr(self, "mean_")
+
+    def _check(self, X: np.ndarray) -> None:
+        if not self.fitted:
+            raise RuntimeError("this Normalizer is not fitted yet: call fit(X) on the training data first")
+        if X.shape[-1] != self.n_features_in_:
+            raise ValueError(f"Normalizer was fitted on {self.n_features_in_} features; "
+                             f"got an array with {X.shape[-1]} (shape {X.shape})")
+
+    def _dtype(self, X: np.ndarray) -> np.dtype:
+        return X.dtype if np.issubdtype(X.dtype, np.floating) else np.dtype(np.float64)
+
+    def transform(self, X: np.ndarray, copy: bool = True) -> np.ndarray:
+        """Return ``(X - mean_) / scale_`` in X's float dtype (float64 for integers).
+
+        Args:
+            X: array (..., n_features).
+            copy: when False and X is a writable float array, normalise it in place.
+        """
+        X = np.asarray(X)
+        self._check(X)
+        dt = self._dtype(X)
+        out = X.astype(dt, copy=copy) if (copy or X.dtype != dt) else X
+        out -= self.mean_.astype(dt)
+        out *= (1.0 / self.scale_).astype(dt)
+        return out
+
+    def inverse_transform(self, X: np.ndarray, copy: bool = True) -> np.ndarray:
+        """Undo :meth:`transform`: ``X * scale_ + mean_``."""
+        X = np.asarray(X)
+        self._check(X)
+        dt = self._dtype(X)
+        out = X.astype(dt, copy=copy) if (copy or X.dtype != dt) else X
+        out *= self.scale_.astype(dt)
+        out += self.mean_.astype(dt)
+        return out
+
+    def fit_transform(self, X: np.ndarray) -> np.ndarray:
+        """``fit(X)`` then ``transform(X)``."""
+        return self.fit(X).transform(X)
+
+    # ------------------------------------------------------------ persistence
+    def get_config(self) -> dict[str, Any]:
+        """The constructor parameters (scikit-learn's ``get_params``)."""
+        return {"with_mean": self.with_mean, "with_std": self.with_std,
+                "per_feature": self.per_feature, "eps": self.eps}
+
+    get_params = get_config
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any]) -> "Normalizer":
+        """An unfitted Normalizer with these parameters."""
+        return cls(**config)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Parameters and fitted state as plain JSON-able data (lists of floats)."""
+        d: dict[str, Any] = {"format": _FORMAT, "config": self.get_config()}
+        if self.fitted:
+            d.update(mean=self.mean_.tolist(), scale=self.scale_.tolist(), var=self.var_.tolist(),
+                     n_samples_seen=float(self.n_samples_seen_))
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Normalizer":
+        """Rebuild a Normalizer from :meth:`to_dict` output."""
+        if d.get("format") != _FORMAT:
+            raise ValueError(f"not a motionzoo Normalizer state: format is {d.get('format')!r}, "
+                             f"expected {_FORMAT!r}")
+        obj = cls.from_config(d.get("config", {}))
+        if "mean" in d:
+            mean = np.asarray(d["mean"], dtype=np.float64)
+            scale = np.asarray(d["scale"], dtype=np.float64)
+            if mean.shape != scale.shape or mean.ndim != 1:
+                raise ValueError(f"Normalizer state: mean {mean.shape} and scale {scale.shape} "
+                                 "must be equal-length lists")
+            if not (np.isfinite(mean).all() and np.isfinite(scale).all() and (scale > 0).all()):
+                raise ValueError("Normalizer state: mean must be finite and scale finite and > 0")
+            obj.mean_, obj.scale_ = mean, scale
+            obj.var_ = np.asarray(d.get("var", scale ** 2), dtype=np.float64)
+            obj.n_samples_seen_ = float(d.get("n_samples_seen", 0.0))
+            obj.n_features_in_ = int(mean.shape[0])
+            obj._mean64 = mean.copy()
+            obj._m2 = obj.var_ * obj.n_samples_seen_
+        return obj
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write :meth:`to_dict` as JSON (atomically: temp file, then rename)."""
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(self.to_dict(), indent=1))
+        os.replace(tmp, path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Normalizer":
+        """Read a Normalizer saved by :meth:`save`."""
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: not valid Normalizer JSON ({e})") from None
+        return cls.from_dict(d)
+
+    def __repr__(self) -> str:
+        state = f"fitted on {self.n_samples_seen_:g} frames" if self.fitted else "not fitted"
+        return f"Normalizer(n_features={getattr(self, 'n_features_in_', None)}, {state})"

@@ -1,0 +1,297 @@
+"""MotionSequence: sliding windows of joint positions as a ``keras.utils.PyDataset``."""
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import keras
+import numpy as np
+
+from motionzoo.data.normalization import Normalizer
+from motionzoo.data.root import check_root_mode, horizontal_mask, subtract_origin_inplace, up_axis_index
+from motionzoo.data.sources import MotionStore, load_source
+from motionzoo.data.windows import gather, gather_frames, window_index
+
+TARGETS = ("next", "sequence")
+_FIT_CHUNK_FRAMES = 1 << 16
+_FIT_CHUNK_WINDOWS = 64
+
+
+class MotionSequence(keras.utils.PyDataset):
+    """Windows of consecutive frames from BVH files (or position arrays) with next-frame targets.
+
+    Each sample is ``window`` consecutive frames of one file as a (window, 3J)
+    float32 array, joint-major xyz (x_hips, y_hips, z_hips, x_spine, ...).
+    Windows start every ``step`` frames; a window is used only when the frame
+    after it exists in the same file, and that frame is its target. ``len(ds)``
+    is the number of batches and ``ds[i]`` returns ``(X, y)`` with X
+    (batch, window, 3J) and y (batch, 3J), or (batch, window, 3J) (X shifted by
+    one frame) with ``targets="sequence"``. The last batch may be smaller.
+
+    Windows are ``(file, start)`` pairs into each file's float32 positions;
+    nothing is copied until a batch is assembled. Normalisation and root
+    handling are applied per batch.
+
+    Args:
+        source: a BVH path, a directory (searched recursively for ``*.bvh``), a
+            list of paths, or a list of position arrays (F, J, 3) / (F, 3J).
+        window: frames per sample (paper: 200).
+        step: frames between window starts (paper: 100).
+        batch_size: samples per batch (paper: 32).
+        shuffle: shuffle the windows, again at every epoch end, from ``seed``.
+            With ``shuffle=False`` windows come in source order, then by start.
+        seed: seed of the shuffling (None: not reproducible).
+        targets: ``"next"`` (the frame after the window) or ``"sequence"``.
+        normalize: standardise X and y with a :class:`Normalizer` fitted on these
+            windows (the frames the model sees as input, after root handling).
+        normalizer: a Normalizer to use instead (fitted on training data; fitted
+            here if it is not fitted yet). ``split`` passes the training one on.
+        root: ``"global"`` (positions as recorded; the paper and the zoo's paper
+            entries) or ``"window"`` (relative to the root's ground projection
+            at each window's first frame; see :mod:`motionzoo.data.root`).
+        up_axis: the vertical axis for ``root="window"`` (default ``"y"``, as in BVH).
+        joints: None, ``"shared"`` (joints all files share by name) or a list of names.
+        skeleton: the skeleton of array sources (gives ``joint_names`` and ``parents``).
+        fps: frame rate of array sources (default 120).
+        cache_dir: position cache directory (default ``$MOTIONZOO_CACHE_DIR`` or
+            ``~/.cache/motionzoo``; False disables the cache).
+        cm_per_unit: centimetres per position unit, for metrics in cm.
+        verbose: progress bar while reading: ``"auto"`` (long reads), True, False.
+        **kwargs: ``workers``, ``use_multiprocessing``, ``max_queue_size`` for
+            ``keras.utils.PyDataset``.
+
+    Example:
+        >>> ds = MotionSequence("data/bvh", window=200, step=100, seed=0)   # doctest: +SKIP
+        >>> X, y = ds[0]                                                    # doctest: +SKIP
+        >>> X.shape, y.shape                                                # doctest: +SKIP
+        ((32, 200, 93), (32, 93))
+        >>> model.fit(ds, epochs=10)                                        # doctest: +SKIP
+    """
+
+    def __init__(self, source: Any, *, window: int = 200, step: int = 100, batch_size: int = 32,
+                 shuffle: bool = True, seed: int | None = None, targets: str = "next",
+                 normalize: bool = True, normalizer: Normalizer | None = None, root: str = "global",
+                 up_axis: str | int = "y", joints: Any = None, skeleton: Any = None,
+                 fps: float | None = None, cache_dir: Any = None, cm_per_unit: float = 1.0,
+                 verbose: Any = "auto", _windows: tuple[np.ndarray, np.ndarray] | None = None,
+                 **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        if targets not in TARGETS:
+            raise ValueError(f"targets must be one of {TARGETS}; got {targets!r}")
+        if int(batch_size) < 1:
+            raise ValueError(f"batch_size must be >= 1; got {batch_size}")
+        self.window, self.step, self.batch_size = int(window), int(step), int(batch_size)
+        self.targets = targets
+        self.root = check_root_mode(root)
+        self.up_axis = "xyz"[up_axis_index(up_axis)]
+        self.cm_per_unit = float(cm_per_unit)
+        self.shuffle, self.seed = bool(shuffle), seed
+        if isinstance(source, MotionStore):
+            self._store = source
+        else:
+            self._store = load_source(source, window=self.window, skeleton=skeleton, fps=fps,
+                                      joints=joints, cache_dir=cache_dir, verbose=verbose)
+        st = self._store
+        if _windows is None:
+            _windows = window_index(st.lengths, self.window, self.step)
+        self._file_idx = np.asarray(_windows[0], dtype=np.int64)
+        self._start = np.asarray(_windows[1], dtype=np.int64)
+        if np.any(self._start + self.window >= st.lengths[self._file_idx]):
+            raise ValueError("a window's target frame lies outside its file")  # internal misuse
+        self._hmask = horizontal_mask(self.up_axis).astype(np.float32)
+
+        if normalizer is not None:
+            if not isinstance(normalizer, Normalizer):
+                raise TypeError(f"normalizer must be a motionzoo Normalizer; got {type(normalizer).__name__}")
+            self.normalizer: Normalizer | None = normalizer
+            if not normalizer.fitted:
+                self._fit(normalizer)
+            elif normalizer.n_features_in_ != self.n_features:
+                raise ValueError(f"normalizer was fitted on {normalizer.n_features_in_} features; "
+                                 f"this dataset has {self.n_features}")
+        elif normalize:
+            self.normalizer = self._fit(Normalizer()) if self.n_windows else None
+        else:
+            self.normalizer = None
+        self._set_norm_arrays()
+        self._rng = np.random.default_rng(seed)
+        self._order = self._rng.permutation(self.n_windows) if self.shuffle else np.arange(self.n_windows)
+
+    # ------------------------------------------------------------ properties
+    @property
+    def skeleton(self) -> Any:
+        """The dataset's :class:`motionzoo.bvh.Skeleton` (None for arrays given without one)."""
+        return self._store.skeleton
+
+    @property
+    def parents(self) -> np.ndarray | None:
+        """(J,) parent index per joint, -1 for the root."""
+        return self._store.parents
+
+    @property
+    def joint_names(self) -> list[str]:
+        return list(self._store.joint_names)
+
+    @property
+    def n_features(self) -> int:
+        """3J, values per frame."""
+        return self._store.n_features
+
+    @property
+    def n_joints(self) -> int:
+        return self.n_features // 3
+
+    @property
+    def fps(self) -> float:
+        return self._store.fps
+
+    @property
+    def files(self) -> list[str]:
+        """The label (path) of each file that contributes windows to the store."""
+        return list(self._store.names)
+
+    @property
+    def n_windows(self) -> int:
+        return int(self._file_idx.shape[0])
+
+    @property
+    def index(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(file_idx, start)`` of every window, in source order (copies)."""
+        return self._file_idx.copy(), self._start.copy()
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes this dataset holds: positions (shared with its split siblings) + the index."""
+        return self._store.nbytes + self._file_idx.nbytes + self._start.nbytes + self._order.nbytes
+
+    # ---------------------------------------------------------- PyDataset API
+    def __len__(self) -> int:
+        return math.ceil(self.n_windows / self.batch_size)
+
+    def __getitem__(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self)
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError(f"batch index {i} out of range for {n} batches")
+        sel = self._order[i * self.batch_size:(i + 1) * self.batch_size]
+        return self._batch(self._file_idx[sel], self._start[sel])
+
+    def on_epoch_end(self) -> None:
+        """Reshuffle the windows (deterministically from ``seed``) when ``shuffle``."""
+        if self.shuffle:
+            self._order = self._rng.permutation(self.n_windows)
+
+    # -------------------------------------------------------------- assembly
+    def _raw(self, fi: np.ndarray, st: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Windows and targets after root handling, before normalisation."""
+        arrays = self._store.arrays
+        X = gather(arrays, fi, st, self.window)
+        if self.targets == "next":
+            y = gather_frames(arrays, fi, st + self.window)
+        else:
+            y = gather(arrays, fi, st, self.window, offset=1)
+        if self.root == "window":
+            origin = X[:, 0, :3] * self._hmask  # root joint is joint 0 in every BVH file
+            subtract_origin_inplace(X, origin)
+            subtract_origin_inplace(y, origin)
+        return X, y
+
+    def _batch(self, fi: np.ndarray, st: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        X, y = self._raw(fi, st)
+        if self._mean is not None:
+            X -= self._mean
+            X *= self._inv
+            y -= self._mean
+            y *= self._inv
+        return X, y
+
+    def _set_norm_arrays(self) -> None:
+        if self.normalizer is None:
+            self._mean = self._inv = None
+        else:
+            self._mean = self.normalizer.mean_.astype(np.float32)
+            self._inv = (1.0 / self.normalizer.scale_).astype(np.float32)
+
+    def _fit(self, normalizer: Normalizer) -> Normalizer:
+        """Fit on the input frames of this dataset's windows (each frame weighted by how
+        many windows contain it), after root handling: exactly what the model sees."""
+        if self.n_windows == 0:
+            raise ValueError("cannot fit a Normalizer on a dataset with no windows")
+        normalizer._reset()
+        if self.root == "global":
+            for f in np.unique(self._file_idx):
+                a = self._store.arrays[f]
+                st = self._start[self._file_idx == f]
+                cov = np.zeros(a.shape[0] + 1, dtype=np.int64)
+                np.add.at(cov, st, 1)
+                np.add.at(cov, st + self.window, -1)
+                w = np.cumsum(cov[:-1])
+                for c in range(0, a.shape[0], _FIT_CHUNK_FRAMES):
+                    wc = w[c:c + _FIT_CHUNK_FRAMES]
+                    keep = wc > 0
+                    if keep.any():
+                        normalizer.partial_fit(a[c:c + _FIT_CHUNK_FRAMES][keep], sample_weight=wc[keep])
+        else:
+            for c in range(0, self.n_windows, _FIT_CHUNK_WINDOWS):
+                X, _ = self._raw(self._file_idx[c:c + _FIT_CHUNK_WINDOWS], self._start[c:c + _FIT_CHUNK_WINDOWS])
+                normalizer.partial_fit(X)
+        return normalizer
+
+    # -------------------------------------------------------------- helpers
+    def seeds(self, n_seeds: int, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+        """Seed windows and the true frames that follow them, in raw (un-normalised) units.
+
+        Only windows whose next ``n_frames`` frames exist in the same file qualify;
+        ``n_seeds`` of them are picked evenly spread over the qualifying windows in
+        source order (deterministic). With ``root="window"`` both arrays are
+        relative to the seed's first-frame root projection, as the model saw them.
+
+        Args:
+            n_seeds: how many samples (fewer are returned, with a warning, if fewer qualify).
+            n_frames: frames of ground truth after each seed.
+
+        Returns:
+            ``(seed (N, window, 3J), truth (N, n_frames, 3J))`` float32.
+        """
+        n_seeds, n_frames = int(n_seeds), int(n_frames)
+        if n_seeds < 1 or n_frames < 1:
+            raise ValueError(f"n_seeds and n_frames must be >= 1; got {n_seeds}, {n_frames}")
+        lengths = self._store.lengths
+        ok = np.flatnonzero(self._start + self.window + n_frames <= lengths[self._file_idx])
+        if ok.size == 0:
+            longest = int(lengths[np.unique(self._file_idx)].max()) if self.n_windows else 0
+            raise ValueError(f"no window of this dataset is followed by {n_frames} frames in its file "
+                             f"(window={self.window}, longest file {longest} frames, "
+                             f"{self.n_windows} windows); ask for fewer frames")
+        if ok.size < n_seeds:
+            warnings.warn(f"only {ok.size} windows are followed by {n_frames} frames; "
+                          f"returning {ok.size} seeds instead of {n_seeds}", stacklevel=2)
+            pick = ok
+        else:
+            pick = ok[np.round(np.linspace(0, ok.size - 1, n_seeds)).astype(np.int64)]
+        fi, st = self._file_idx[pick], self._start[pick]
+        seed = gather(self._store.arrays, fi, st, self.window)
+        truth = gather(self._store.arrays, fi, st, n_frames, offset=self.window)
+        if self.root == "window":
+            origin = seed[:, 0, :3] * self._hmask
+            subtract_origin_inplace(seed, origin)
+            subtract_origin_inplace(truth, origin)
+        return seed, truth
+
+    def subset(self, file_idx: np.ndarray, start: np.ndarray, **overrides: Any) -> "MotionSequence":
+        """A MotionSequence over some of this one's windows, sharing its positions (no copy)."""
+        kw = dict(window=self.window, step=self.step, batch_size=self.batch_size, shuffle=self.shuffle,
+                  seed=self.seed, targets=self.targets, root=self.root, up_axis=self.up_axis,
+                  cm_per_unit=self.cm_per_unit, normalize=self.normalizer is not None,
+                  normalizer=self.normalizer, workers=self.workers,
+                  use_multiprocessing=self.use_multiprocessing, max_queue_size=self.max_queue_size)
+        kw.update(overrides)
+        return MotionSequence(self._store, _windows=(file_idx, start), **kw)
+
+    def __repr__(self) -> str:
+        return (f"MotionSequence({self.n_windows} windows of {self.window} frames x {self.n_features} "
+                f"from {len(np.unique(self._file_idx))} files, {len(self)} batches of "
+                f"{self.batch_size}, targets={self.targets!r}, root={self.root!r}, "
+                f"normalized={self.normalizer is not None})")

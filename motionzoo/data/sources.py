@@ -1,0 +1,300 @@
+"""Resolve a dataset ``source`` into per-file float32 position arrays.
+
+A source is a BVH path, a directory (searched recursively for ``*.bvh``), a
+list of paths, or position arrays ((F, J, 3) or (F, 3J)) with an optional
+skeleton. Files are read through the position cache, checked for one shared
+skeleton (same joint names and hierarchy; bone lengths may differ between
+subjects), optionally reduced to a set of joints, and files too short for one
+window plus its target are skipped with a warning naming them.
+
+Example:
+    >>> store = load_source("data/bvh", window=200)        # doctest: +SKIP
+    >>> store.arrays[0].shape                               # doctest: +SKIP
+    (2752, 93)
+"""
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from motionzoo.data.cache import PositionCache, file_digest
+
+# reading options that change the positions; part of every cache key
+READ_OPTIONS = {"position_channels": "replace", "include_end_sites": False, "scale": 1.0}
+# show a progress bar when at least this many bytes of BVH must be parsed
+_PROGRESS_BYTES = 8 * 2 ** 20
+
+
+@dataclass
+class MotionStore:
+    """Per-file position arrays shared (never copied) by the sequences built on them.
+
+    Attributes:
+        arrays: one C-contiguous float32 (F_i, 3J) array per file, joint-major xyz.
+        names: a label per file (its path, or ``"array[i]"``).
+        skeleton: the (possibly joint-reduced) skeleton of the first file, or None.
+        joint_names: J names (``joint_0`` ... when no skeleton is known).
+        parents: (J,) int array (-1 for the root), or None without a skeleton.
+        fps: frames per second.
+    """
+
+    arrays: list[np.ndarray]
+    names: list[str]
+    skeleton: Any
+    joint_names: list[str]
+    parents: np.ndarray | None
+    fps: float
+    skipped: list[str] = field(default_factory=list)
+
+    @property
+    def n_features(self) -> int:
+        return int(self.arrays[0].shape[1])
+
+    @property
+    def lengths(self) -> np.ndarray:
+        return np.array([a.shape[0] for a in self.arrays], dtype=np.int64)
+
+    @property
+    def nbytes(self) -> int:
+        return int(sum(a.nbytes for a in self.arrays))
+
+
+# ------------------------------------------------------------------ skeletons
+def skeleton_to_dict(sk: Any) -> dict[str, Any]:
+    """Plain-data form of a :class:`motionzoo.bvh.Skeleton` (for the cache)."""
+    end_sites = getattr(sk, "end_sites", None) or {}
+    return {"names": list(sk.names), "parents": [int(p) for p in np.asarray(sk.parents)],
+            "offsets": np.asarray(sk.offsets, dtype=np.float64).tolist(),
+            "channels": [list(c) for c in sk.channels],
+            "end_sites": {str(int(k)): np.asarray(v, dtype=np.float64).tolist() for k, v in end_sites.items()}}
+
+
+def skeleton_from_dict(d: dict[str, Any]) -> Any:
+    """Inverse of :func:`skeleton_to_dict`."""
+    from motionzoo.bvh import Skeleton
+
+    return Skeleton(list(d["names"]), np.asarray(d["parents"], dtype=np.int64),
+                    np.asarray(d["offsets"], dtype=np.float64).reshape(-1, 3),
+                    [tuple(c) for c in d["channels"]],
+                    end_sites={int(k): np.asarray(v, dtype=np.float64) for k, v in d["end_sites"].items()})
+
+
+def _topology(sk: Any) -> tuple[list[str], list[int]]:
+    return list(sk.names), [int(p) for p in np.asarray(sk.parents)]
+
+
+def first_difference(a: Any, b: Any) -> str | None:
+    """Describe the first difference in joint names or hierarchy between two skeletons."""
+    na, pa = _topology(a)
+    nb, pb = _topology(b)
+    for j in range(min(len(na), len(nb))):
+        if na[j] != nb[j]:
+            return f"joint {j} is {nb[j]!r} where the first file has {na[j]!r}"
+        if pa[j] != pb[j]:
+            pna = na[pa[j]] if pa[j] >= 0 else None
+            pnb = nb[pb[j]] if pb[j] >= 0 else None
+            return f"joint {j} ({nb[j]!r}) has parent {pnb!r} where the first file has {pna!r}"
+    if len(na) != len(nb):
+        return f"{len(nb)} joints where the first file has {len(na)}"
+    return None
+
+
+# ------------------------------------------------------------------- sources
+def resolve_paths(source: Any) -> list[Path] | None:
+    """Paths named by ``source`` (sorted files of a directory), or None for array sources."""
+    if isinstance(source, (str, os.PathLike)):
+        p = Path(source)
+        if p.is_dir():
+            paths = sorted(p.rglob("*.bvh"))
+            if not paths:
+                raise ValueError(f"no .bvh files found under directory {p}")
+            return paths
+        if not p.exists():
+            raise FileNotFoundError(f"dataset source {p} does not exist")
+        return [p]
+    if isinstance(source, np.ndarray):
+        return None
+    if isinstance(source, Sequence) and len(source) == 0:
+        raise ValueError("dataset source is empty: pass BVH paths, a directory or position arrays")
+    if isinstance(source, Sequence) and all(isinstance(s, (str, os.PathLike)) for s in source):
+        out: list[Path] = []
+        for s in source:
+            sub = resolve_paths(s)
+            out.extend(sub or [])
+        return out
+    if isinstance(source, Sequence) and all(isinstance(s, np.ndarray) or hasattr(s, "__array__")
+                                            for s in source):
+        return None
+    raise TypeError("dataset source must be a BVH path, a directory, a list of paths or a list of "
+                    f"position arrays; got {type(source).__name__}")
+
+
+def _as_frames(a: Any, label: str, n_joints: int | None) -> np.ndarray:
+    """(F, J, 3) or (F, 3J) -> C-contiguous float32 (F, 3J); a view when already so."""
+    a = np.asarray(a)
+    if a.ndim == 3 and a.shape[2] == 3:
+        a = a.reshape(a.shape[0], -1)
+    if a.ndim != 2 or a.shape[1] % 3 != 0 or a.shape[1] == 0:
+        raise ValueError(f"{label}: position arrays must be (F, J, 3) or (F, 3J); got shape {a.shape}")
+    if n_joints is not None and a.shape[1] != 3 * n_joints:
+        raise ValueError(f"{label}: expected {n_joints} joints ({3 * n_joints} values per frame) "
+                         f"to match the skeleton; got {a.shape[1] // 3}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{label}: positions contain NaN or infinity")
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def _read_positions(paths: list[Path], cache: PositionCache | None,
+                    verbose: Any) -> tuple[list[np.ndarray], list[Any], list[float]]:
+    """(F, J, 3) float32 positions, skeletons and frame times for each path, via the cache."""
+    from motionzoo.bvh import read_bvh
+
+    todo: list[tuple[int, str | None]] = []
+    positions: list[np.ndarray | None] = [None] * len(paths)
+    skeletons: list[Any] = [None] * len(paths)
+    frame_times: list[float] = [0.0] * len(paths)
+    keys: list[str | None] = [None] * len(paths)
+    for i, p in enumerate(paths):
+        if cache is not None:
+            keys[i] = cache.key(file_digest(p.read_bytes()), READ_OPTIONS)
+            hit = cache.load(keys[i])
+            if hit is not None:
+                positions[i] = hit["positions"]
+                skeletons[i] = skeleton_from_dict(hit["skeleton"])
+                frame_times[i] = float(hit["frame_time"])
+                continue
+        todo.append((i, keys[i]))
+    total = sum(paths[i].stat().st_size for i, _ in todo)
+    show = bool(verbose) if verbose != "auto" else (len(todo) > 1 and total >= _PROGRESS_BYTES)
+    bar = None
+    if show:
+        from keras.utils import Progbar
+
+        bar = Progbar(len(todo), unit_name="file")
+    for n, (i, key) in enumerate(todo):
+        motion = read_bvh(paths[i], position_channels=READ_OPTIONS["position_channels"])
+        pos = np.asarray(motion.positions(scale=READ_OPTIONS["scale"],
+                                          include_end_sites=READ_OPTIONS["include_end_sites"]),
+                         dtype=np.float32)
+        positions[i], skeletons[i], frame_times[i] = pos, motion.skeleton, float(motion.frame_time)
+        if cache is not None and key is not None:
+            cache.store(key, pos, skeleton_to_dict(motion.skeleton), float(motion.frame_time))
+        if bar is not None:
+            bar.update(n + 1)
+    return positions, skeletons, frame_times  # type: ignore[return-value]
+
+
+def _select_joints(skeletons: list[Any], names: list[str], joints: Any) -> list[list[int]] | None:
+    """Column-joint indices per file for ``joints`` (None: all joints, with a topology check)."""
+    if joints is None:
+        ref = skeletons[0]
+        bad = [(names[i], first_difference(ref, sk)) for i, sk in enumerate(skeletons)]
+        bad = [(n, d) for n, d in bad if d is not None]
+        if bad:
+            first = bad[0]
+            raise ValueError(
+                f"{len(bad)} file(s) do not share the skeleton of {names[0]}: "
+                + ", ".join(n for n, _ in bad)
+                + f". First difference, in {first[0]}: {first[1]}. Pass joints='shared' to keep "
+                "the joints all files share by name, or joints=[names] to choose them.")
+        return None
+    if isinstance(joints, str):
+        if joints != "shared":
+            raise ValueError(f"joints must be None, 'shared' or a list of joint names; got {joints!r}")
+        common = set(skeletons[0].names)
+        for sk in skeletons[1:]:
+            common &= set(sk.names)
+        wanted = [n for n in skeletons[0].names if n in common]
+        if not wanted:
+            raise ValueError("the files share no joint names; cannot select shared joints")
+    else:
+        wanted = list(joints)
+        if not wanted:
+            raise ValueError("joints=[] selects no joints")
+    out = []
+    for i, sk in enumerate(skeletons):
+        lookup = {n: j for j, n in enumerate(sk.names)}
+        missing = [n for n in wanted if n not in lookup]
+        if missing:
+            raise ValueError(f"{names[i]}: joint(s) {missing} not found; it has {list(sk.names)}")
+        out.append([lookup[n] for n in wanted])
+    # the reduced hierarchies must agree too
+    subs = [sk.subset(wanted) for sk in skeletons]
+    bad = [(names[i], first_difference(subs[0], s)) for i, s in enumerate(subs)]
+    bad = [(n, d) for n, d in bad if d is not None]
+    if bad:
+        raise ValueError(f"after selecting joints {wanted}, {len(bad)} file(s) still differ from "
+                         f"{names[0]}: " + ", ".join(n for n, _ in bad) + f". First difference, in "
+                         f"{bad[0][0]}: {bad[0][1]}")
+    return out
+
+
+def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | None = None,
+                joints: Any = None, cache_dir: Any = None, verbose: Any = "auto") -> MotionStore:
+    """Read ``source`` into a :class:`MotionStore`.
+
+    Args:
+        source: BVH path, directory, list of paths, or list of (F, J, 3) / (F, 3J) arrays.
+        window: frames per window; files with fewer than ``window + 1`` frames are skipped
+            with a warning that names them.
+        skeleton: the skeleton of array sources (optional; gives joint names and parents).
+        fps: frame rate of array sources (default 120); ignored for BVH files.
+        joints: None (all joints; every file must share one skeleton), ``"shared"`` (the
+            joints all files share by name) or a list of joint names.
+        cache_dir: position-cache directory; None for the default, False to disable.
+        verbose: progress bar for long reads: ``"auto"``, True or False.
+    """
+    paths = resolve_paths(source)
+    if paths is None:  # arrays
+        items = [source] if isinstance(source, np.ndarray) and source.ndim in (2, 3) and \
+            not (source.ndim == 3 and source.shape[2] != 3) else list(source)
+        names = [f"array[{i}]" for i in range(len(items))]
+        nj = skeleton.n_joints if skeleton is not None else None
+        arrays = [_as_frames(a, n, nj) for a, n in zip(items, names)]
+        J = arrays[0].shape[1] // 3
+        bad = [n for a, n in zip(arrays, names) if a.shape[1] != 3 * J]
+        if bad:
+            raise ValueError(f"array(s) {bad} have a different joint count than array[0] ({J} joints)")
+        if joints is not None:
+            if skeleton is None:
+                raise ValueError("joints= needs skeleton= for array sources (to know the joint names)")
+            sel = _select_joints([skeleton], names[:1], joints)[0]  # type: ignore[index]
+            cols = (3 * np.asarray(sel)[:, None] + np.arange(3)).reshape(-1)
+            arrays = [np.ascontiguousarray(a[:, cols]) for a in arrays]
+            skeleton = skeleton.subset([skeleton.names[j] for j in sel])
+        rate = float(fps) if fps is not None else 120.0
+    else:
+        cache = None if cache_dir is False else PositionCache(cache_dir)
+        positions, skeletons, frame_times = _read_positions(paths, cache, verbose)
+        names = [str(p) for p in paths]
+        sel = _select_joints(skeletons, names, joints)
+        if sel is None:
+            arrays = [np.ascontiguousarray(p.reshape(p.shape[0], -1)) for p in positions]
+            skeleton = skeletons[0]
+        else:
+            arrays = [np.ascontiguousarray(p[:, s].reshape(p.shape[0], -1)) for p, s in zip(positions, sel)]
+            skeleton = skeletons[0].subset([skeletons[0].names[j] for j in sel[0]])
+        rates = np.array([1.0 / ft if ft > 0 else np.nan for ft in frame_times])
+        if not np.allclose(rates, rates[0], rtol=1e-3):
+            mixed = sorted({f"{r:g}" for r in rates})
+            warnings.warn(f"files have different frame rates ({', '.join(mixed)} fps); "
+                          f"using {rates[0]:g} fps of {names[0]}", stacklevel=3)
+        rate = float(rates[0])
+    keep = [i for i, a in enumerate(arrays) if a.shape[0] >= window + 1]
+    skipped = [f"{names[i]} ({arrays[i].shape[0]} frames)" for i in range(len(arrays)) if i not in set(keep)]
+    if skipped:
+        warnings.warn(f"skipped {len(skipped)} file(s) shorter than window + 1 = {window + 1} frames: "
+                      + ", ".join(skipped), stacklevel=3)
+    if not keep:
+        raise ValueError(f"no file has the window + 1 = {window + 1} frames one sample needs "
+                         f"(skipped: {', '.join(skipped)})")
+    J = arrays[keep[0]].shape[1] // 3
+    joint_names = list(skeleton.names) if skeleton is not None else [f"joint_{j}" for j in range(J)]
+    parents = np.asarray(skeleton.parents, dtype=np.int64) if skeleton is not None else None
+    return MotionStore([arrays[i] for i in keep], [names[i] for i in keep], skeleton, joint_names,
+                       parents, rate, skipped)
