@@ -1,0 +1,36 @@
+"""Models: the zoo registry, ``MotionModel``, and the layers and activations they use.
+
+Example:
+    >>> import motionzoo
+    >>> model = motionzoo.build("lstm3", input_dim=192)    # doctest: +SKIP
+    >>> model.count_params()                                # doctest: +SKIP
+    20972192
+"""
+from motionzoo.models import activations
+from motionzoo.models.base import MotionModel
+from motionzoo.models.layers import ForwardKinematics, MotionGRU, MotionLSTM
+from motionzoo.models.registry import (
+    ZOO_CONFIG_DIR,
+    ConfigError,
+    build,
+    get_config,
+    list_models,
+    register_model,
+    valid_overrides,
+)
+from motionzoo.models import zoo  # noqa: F401  (registers the zoo's builders)
+
+__all__ = [
+    "ConfigError",
+    "ForwardKinematics",
+    "MotionGRU",
+    "MotionLSTM",
+    "MotionModel",
+    "ZOO_CONFIG_DIR",
+    "activations",
+    "build",
+    "get_config",
+    "list_models",
+    "register_model",
+    "valid_overrides",
+]

@@ -1,0 +1,183 @@
+"""MotionModel: the one model class of the zoo (a stack of recurrent layers and a head).
+
+Every zoo entry is a :class:`MotionModel`. Training uses ``call`` on whole windows; generation
+uses ``get_initial_state`` and ``step``, which push one frame through every recurrent layer's
+own ``step`` and the head, so a stateful generator pays one recurrent step per new frame
+instead of re-running the window.
+"""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import keras
+from keras import ops
+
+OUTPUT_MODES = ("last", "sequence")
+
+
+def _deserialize_layer(config):
+    """Deserialise a sub-layer config, resolving serialised activations first.
+
+    Keras writes registered activation functions as dicts; resolving them to callables before
+    the layer's constructor runs means layers that accept names or callables both load.
+    """
+    if isinstance(config, keras.layers.Layer):
+        return config
+    config = dict(config)
+    inner = dict(config.get("config", {}))
+    for key in ("activation", "recurrent_activation"):
+        if isinstance(inner.get(key), dict):
+            inner[key] = keras.activations.deserialize(inner[key])
+    config["config"] = inner
+    return keras.saving.deserialize_keras_object(config)
+
+
+@keras.saving.register_keras_serializable(package="motionzoo")
+class MotionModel(keras.Model):
+    """Stacked recurrent layers, a head, optionally a residual connection to the last frame.
+
+    ``call(x)`` maps (B, T, D) to (B, D) when ``output_mode == "last"`` (predict the frame after
+    the window) or to (B, T, D) when ``output_mode == "sequence"`` (predict the next frame at
+    every step). With ``residual=True`` the head predicts the change from the input frame and
+    the frame is added back (Martinez et al. 2017). With no recurrent layers and no head the
+    model is the zero-velocity baseline: it repeats its input frame.
+
+    Args:
+        recurrent: recurrent layers in order (each with ``get_initial_state(batch_size)`` and
+            ``step(x_t, states)``, e.g. ``MotionLSTM``); layer configs (dicts) are accepted too.
+        head: layers applied in order to the last recurrent output (e.g. ``[Dense(3J)]``).
+        output_mode: ``"last"`` or ``"sequence"``.
+        residual: add the input frame to the head's output.
+        input_dim: features per frame (3J); when given the model is built right away.
+        window: the window length the entry was trained on (information for generation).
+        zoo_config: the resolved zoo configuration the model was built from (kept on save).
+        **kwargs: ``keras.Model`` arguments (``name``, ...).
+
+    Example:
+        >>> from motionzoo.models.layers import MotionLSTM
+        >>> model = MotionModel([MotionLSTM(8)], [keras.layers.Dense(6)], input_dim=6)
+        >>> model(keras.ops.zeros((2, 5, 6))).shape
+        torch.Size([2, 6])
+        >>> states = model.get_initial_state(2)
+        >>> frame, states = model.step(keras.ops.zeros((2, 6)), states)
+    """
+
+    def __init__(
+        self,
+        recurrent: Sequence[Any] = (),
+        head: Sequence[Any] = (),
+        output_mode: str = "last",
+        residual: bool = False,
+        input_dim: int | None = None,
+        window: int | None = None,
+        zoo_config: dict | None = None,
+        **kwargs,
+    ):
+        super().__init__(**kwargs)
+        if output_mode not in OUTPUT_MODES:
+            raise ValueError(f"MotionModel: output_mode must be one of {OUTPUT_MODES}, "
+                             f"got {output_mode!r}")
+        if not recurrent and not head and not residual:
+            raise ValueError("MotionModel: needs recurrent layers, a head or residual=True "
+                             "(the zero-velocity baseline)")
+        self.recurrent_layers = [_deserialize_layer(layer) for layer in recurrent]
+        self.head_layers = [_deserialize_layer(layer) for layer in head]
+        self.output_mode = output_mode
+        self.residual = bool(residual)
+        self.input_dim = None if input_dim is None else int(input_dim)
+        self.window = None if window is None else int(window)
+        self.zoo_config = zoo_config
+        self._states_per_layer = None
+        if self.input_dim is not None:
+            self.build((None, self.window, self.input_dim))
+
+    def build(self, input_shape):
+        shape = tuple(input_shape)
+        for layer in self.recurrent_layers:
+            if not layer.built:
+                layer.build(shape)
+            shape = tuple(layer.compute_output_shape(shape))
+        if len(shape) == 3 and self.output_mode == "last":
+            shape = (shape[0], shape[2])
+        for layer in self.head_layers:
+            if not layer.built:
+                layer.build(shape)
+            shape = tuple(layer.compute_output_shape(shape))
+        if self.input_dim is None:
+            self.input_dim = input_shape[-1]
+
+    def _head(self, h, frame):
+        for layer in self.head_layers:
+            h = layer(h)
+        if self.residual:
+            h = frame if not self.head_layers else frame + h
+        return h
+
+    def call(self, inputs):
+        h = inputs
+        for layer in self.recurrent_layers:
+            h = layer(h)
+        if self.output_mode == "last":
+            if len(h.shape) == 3:
+                h = h[:, -1, :]
+            return self._head(h, inputs[:, -1, :])
+        return self._head(h, inputs)
+
+    def compute_output_shape(self, input_shape):
+        if self.output_mode == "last":
+            return (input_shape[0], input_shape[-1])
+        return tuple(input_shape)
+
+    # --- generation interface -------------------------------------------------------------
+
+    def get_initial_state(self, batch_size: int) -> list:
+        """Zero states for ``batch_size`` sequences: a flat list, the layers' states in order."""
+        states = []
+        for layer in self.recurrent_layers:
+            states.extend(layer.get_initial_state(batch_size))
+        return states
+
+    def step(self, frame, states: list):
+        """Advance one frame: ``frame`` (B, D) and ``states`` -> (next frame (B, D), new states).
+
+        Feeding the frames of a seed one by one from ``get_initial_state`` gives, at the last
+        frame, the same prediction as ``call(seed)`` (and, in sequence mode, every step's).
+
+        Args:
+            frame: the current frame, (B, D).
+            states: the flat state list from ``get_initial_state`` or the previous ``step``.
+
+        Returns:
+            ``(next_frame, new_states)``.
+        """
+        if self._states_per_layer is None:
+            self._states_per_layer = [len(layer.get_initial_state(1))
+                                      for layer in self.recurrent_layers]
+        if len(states) != sum(self._states_per_layer):
+            raise ValueError(f"MotionModel.step: expected {sum(self._states_per_layer)} state "
+                             f"tensors, got {len(states)}")
+        h, new_states, start = frame, [], 0
+        for layer, count in zip(self.recurrent_layers, self._states_per_layer):
+            h, layer_states = layer.step(h, list(states[start:start + count]))
+            new_states.extend(layer_states)
+            start += count
+        return self._head(h, frame), new_states
+
+    # --- serialisation --------------------------------------------------------------------
+
+    def get_config(self) -> dict[str, Any]:
+        config = super().get_config()
+        config.update(
+            recurrent=[keras.saving.serialize_keras_object(l) for l in self.recurrent_layers],
+            head=[keras.saving.serialize_keras_object(l) for l in self.head_layers],
+            output_mode=self.output_mode,
+            residual=self.residual,
+            input_dim=self.input_dim,
+            window=self.window,
+            zoo_config=self.zoo_config,
+        )
+        return config
+
+    @classmethod
+    def from_config(cls, config, custom_objects=None):
+        return cls(**config)
