@@ -1,0 +1,109 @@
+"""MotionQuality inside a real model.fit: values reach CSVLogger, EarlyStopping and History."""
+from __future__ import annotations
+
+import csv
+
+import keras
+import numpy as np
+import pytest
+
+from motionzoo import metrics
+from motionzoo.callbacks import MotionQuality
+
+PARENTS = np.array([-1, 0, 1])
+T, D = 8, 9
+
+
+def motion(n: int, frames: int) -> np.ndarray:
+    """(n, frames, 9) rigid 3-joint chains swinging in the x-y plane (constant bone lengths)."""
+    t = np.arange(frames)[None, :, None] * 0.1
+    a = t + np.linspace(0, 3, n)[:, None, None]
+    root = np.concatenate([0.05 * t + 0 * a, 0 * a, 0 * a], -1)
+    j1 = root + np.concatenate([np.cos(a), np.sin(a), 0 * a], -1)
+    j2 = j1 + 0.5 * np.concatenate([np.cos(2 * a), np.sin(2 * a), 0 * a], -1)
+    return np.stack([root, j1, j2], 2).reshape(n, frames, D).astype("float32")
+
+
+@pytest.fixture(scope="module")
+def windows():
+    seq = motion(12, T + 1 + 6)
+    x = np.concatenate([seq[:, i:i + T] for i in range(6)])
+    y = np.concatenate([seq[:, i + T] for i in range(6)])
+    val = motion(5, T + 6)
+    return x, y, (val[:, :T], val[:, T:], PARENTS)
+
+
+def tiny_model():
+    keras.utils.set_random_seed(1)
+    model = keras.Sequential([keras.Input((T, D)), keras.layers.LSTM(8), keras.layers.Dense(D)])
+    model.compile(optimizer="rmsprop", loss="mse")
+    return model
+
+
+def test_fit_writes_metrics_for_csvlogger_earlystopping_and_history(windows, tmp_path):
+    x, y, val = windows
+    model = tiny_model()
+    cb = MotionQuality(val, n_frames=6, n_seeds=4, mode="window", cm_per_unit=2.0)
+    stop = keras.callbacks.EarlyStopping(monitor="val_ijv", mode="min", patience=3)
+    log, best = tmp_path / "log.csv", tmp_path / "best.keras"
+    ckpt = keras.callbacks.ModelCheckpoint(str(best), monitor="val_ijv", mode="min", save_best_only=True)
+    hist = model.fit(x, y, validation_data=(x[:8], y[:8]), epochs=2, batch_size=16, verbose=0,
+                     callbacks=[cb, stop, ckpt, keras.callbacks.CSVLogger(str(log))])
+    assert best.is_file() and ckpt.best == pytest.approx(min(hist.history["val_ijv"]))
+    with open(log) as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 2
+    keys = ("val_ijv", "val_mid", "val_energy", "val_energy_gap")
+    for key in keys:
+        assert key in rows[0]
+        np.testing.assert_allclose([float(r[key]) for r in rows], hist.history[key], rtol=1e-6)
+    ijv = hist.history["val_ijv"]
+    assert all(v > 0 and np.isfinite(v) for v in ijv)
+    assert stop.best == pytest.approx(min(ijv))
+    # the last epoch's figures are those of the trained model, recomputed now
+    again = cb.compute()
+    for key in keys:
+        assert again[key] == pytest.approx(hist.history[key][-1], rel=1e-5)
+    # energy gap against the real continuation of the same 4 seeds, in cm^2
+    truth_e = metrics.energy(val[1][:4], scale=2.0).mean()
+    assert again["val_energy_gap"] == pytest.approx(abs(again["val_energy"] - truth_e), rel=1e-6)
+
+
+class Dataset:
+    """MotionSequence surface: seeds(), parents, normalizer, cm_per_unit."""
+
+    parents = PARENTS
+    normalizer = None
+    cm_per_unit = 1.0
+
+    def __init__(self, val):
+        self.val = val
+        self.calls = 0
+
+    def seeds(self, n, f):
+        self.calls += 1
+        return self.val[0][:n], self.val[1][:n, :f]
+
+
+def test_every_n_epochs_repeats_values_and_seeds_are_drawn_once(windows, monkeypatch):
+    x, y, val = windows
+    ds = Dataset(val)
+    cb = MotionQuality(ds, n_frames=3, n_seeds=2, every_n_epochs=2, mode="window", prefix="mq_")
+    computed = []
+    real = cb.compute
+    monkeypatch.setattr(cb, "compute", lambda model=None: computed.append(1) or real(model))
+    model = tiny_model()
+    hist = model.fit(x, y, epochs=3, batch_size=32, verbose=0, callbacks=[cb])
+    assert len(computed) == 2                         # epochs 0 and 2
+    assert ds.calls == 1
+    h = hist.history["mq_ijv"]
+    assert len(h) == 3 and h[1] == h[0] and h[2] != h[0]
+    assert "val_ijv" not in hist.history
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="n_seeds must be an integer >= 1"):
+        MotionQuality((None, None, PARENTS), n_seeds=0)
+    cb = MotionQuality(np.zeros((2, 3)), n_frames=2)
+    with pytest.raises(TypeError, match="validation_data: expected a MotionSequence"):
+        cb.compute(tiny_model())
