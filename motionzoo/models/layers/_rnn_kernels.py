@@ -1,0 +1,317 @@
+"""Hand-written LSTM / GRU sequence kernels for CPU training (torch autograd Functions).
+
+Why these exist: Keras' torch backend runs a non-cuDNN LSTM as a Python loop that indexes
+``x_proj[t]``; autograd then materialises a full-size zero tensor per read and the
+backward pass grows with T^2. oneDNN / cuDNN fused kernels only know sigmoid gates, and
+the paper's models use Keras 2's hard sigmoid. These Functions compute exactly what
+``keras.layers.LSTM`` / ``keras.layers.GRU(reset_after=True)`` compute, with
+
+- the input projection ``x @ W + b`` as one (T*B, F) x (F, nU) matmul;
+- a forward loop of one ``addmm`` per step plus in-place elementwise gate math;
+- a manual backward that walks the steps once to get the pre-activation gradients
+  ``dZ`` (T, B, nU), then forms ``dW = X^T dZ``, ``dU = H_prev^T dZ`` and ``dX = dZ W^T``
+  as single large matmuls over all time steps;
+- ``dZ`` written in place over the saved gate activations, so backward allocates no
+  (T, B, nU) buffer of its own (a second backward through the same graph raises).
+
+Tensors are time-major (T, B, F). The code is device-agnostic torch and runs on CUDA
+tensors too (there cuDNN is faster for sigmoid gates; hard-sigmoid gates can never use it).
+
+Supported gates: ``"hard_sigmoid_keras2"`` (clip(0.2 x + 0.5, 0, 1); derivative 0.2 inside
+(-2.5, 2.5), 0 outside) and ``"sigmoid"``; the cell activation is tanh.
+
+Example:
+    >>> import torch
+    >>> x = torch.randn(5, 2, 3)                       # (T, B, F)
+    >>> W, U, b = torch.randn(3, 16), torch.randn(4, 16), torch.zeros(16)
+    >>> h0 = c0 = torch.zeros(2, 4)
+    >>> H, h, c = lstm_sequence(x, h0, c0, W, U, b, "hard_sigmoid_keras2")
+    >>> H.shape, h.shape
+    (torch.Size([5, 2, 4]), torch.Size([2, 4]))
+"""
+from __future__ import annotations
+
+import torch
+from torch.autograd.function import once_differentiable
+
+GATES = ("hard_sigmoid_keras2", "sigmoid")
+
+
+def _gate_(z: torch.Tensor, gate: str) -> torch.Tensor:
+    """Apply the gate activation in place (same float ops as Keras' definitions)."""
+    if gate == "hard_sigmoid_keras2":
+        return z.mul_(0.2).add_(0.5).clamp_(0.0, 1.0)
+    return z.sigmoid_()
+
+
+def _gate_grad(a: torch.Tensor, gate: str) -> torch.Tensor:
+    """Derivative of the gate from its output ``a``."""
+    if gate == "hard_sigmoid_keras2":
+        # 0.2 strictly inside the linear part, 0 where clipped.
+        return ((a > 0.0) & (a < 1.0)).to(a.dtype).mul_(0.2)
+    return a * (1.0 - a)
+
+
+def _consumed_error() -> RuntimeError:
+    return RuntimeError(
+        "motionzoo recurrent kernel: backward was already run through this graph; its saved "
+        "gate buffer is reused for the gradients, so retain_graph / a second backward is not "
+        "supported. Use fast_path='keras' on the layer if you need it."
+    )
+
+
+class LSTMSequence(torch.autograd.Function):
+    """Whole-sequence LSTM, Keras gate order (i, f, c, o); see the module docstring."""
+
+    @staticmethod
+    def forward(ctx, x, h0, c0, kernel, recurrent_kernel, bias, gate):
+        T, B, F = x.shape
+        U = recurrent_kernel.shape[0]
+        opts = dict(dtype=x.dtype, device=x.device)
+        G = torch.empty(T, B, 4 * U, **opts)  # pre-activations, then activated gates
+        x2 = x.reshape(T * B, F)
+        if bias is not None:
+            torch.addmm(bias, x2, kernel, out=G.view(T * B, 4 * U))
+        else:
+            torch.mm(x2, kernel, out=G.view(T * B, 4 * U))
+        C = torch.empty(T, B, U, **opts)
+        H = torch.empty(T, B, U, **opts)
+        h, c = h0, c0
+        for t in range(T):
+            g = G[t]
+            g.addmm_(h, recurrent_kernel)
+            _gate_(g[:, : 2 * U], gate)
+            g[:, 2 * U : 3 * U].tanh_()
+            _gate_(g[:, 3 * U :], gate)
+            ct, ht = C[t], H[t]
+            torch.mul(g[:, U : 2 * U], c, out=ct)  # f * c_prev
+            ct.addcmul_(g[:, :U], g[:, 2 * U : 3 * U])  # + i * tanh(z_c)
+            torch.tanh(ct, out=ht)
+            ht.mul_(g[:, 3 * U :])  # o * tanh(c)
+            h, c = ht, ct
+        ctx.gate = gate
+        ctx.has_bias = bias is not None
+        ctx.consumed = False
+        ctx.set_materialize_grads(False)
+        ctx.save_for_backward(x, h0, c0, kernel, recurrent_kernel, G, C, H)
+        return H, H[-1].clone(), C[-1].clone()
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, dH, dh_last, dc_last):
+        if ctx.consumed:
+            raise _consumed_error()
+        ctx.consumed = True
+        x, h0, c0, kernel, recurrent_kernel, G, C, H = ctx.saved_tensors
+        gate = ctx.gate
+        T, B, F = x.shape
+        U = recurrent_kernel.shape[0]
+        dh = dh_last.clone() if dh_last is not None else torch.zeros_like(h0)
+        dc = dc_last.clone() if dc_last is not None else torch.zeros_like(c0)
+        rk_t = recurrent_kernel.t()
+        for t in range(T - 1, -1, -1):
+            if dH is not None:
+                dh.add_(dH[t])
+            g = G[t]
+            i, f, cc, o = g[:, :U], g[:, U : 2 * U], g[:, 2 * U : 3 * U], g[:, 3 * U :]
+            c_prev = C[t - 1] if t > 0 else c0
+            tc = torch.tanh(C[t])
+            # dc_t = dc_next + dh * o * (1 - tanh(c)^2)
+            dc.addcmul_(dh * o, 1.0 - tc * tc)
+            dz_o = (dh * tc).mul_(_gate_grad(o, gate))
+            dz_i = (dc * cc).mul_(_gate_grad(i, gate))
+            dz_c = (dc * i).mul_(1.0 - cc * cc)
+            dz_f = (dc * c_prev).mul_(_gate_grad(f, gate))
+            dc.mul_(f)  # becomes dc for step t-1
+            # overwrite the (now unneeded) activations of step t with dZ_t
+            i.copy_(dz_i)
+            f.copy_(dz_f)
+            cc.copy_(dz_c)
+            o.copy_(dz_o)
+            dh = torch.mm(g, rk_t)  # dh for step t-1
+        dZ = G.view(T * B, 4 * U)
+        d_x = d_h0 = d_c0 = d_kernel = d_rec = d_bias = None
+        needs = ctx.needs_input_grad
+        if needs[0]:
+            d_x = torch.mm(dZ, kernel.t()).view(T, B, F)
+        if needs[1]:
+            d_h0 = dh
+        if needs[2]:
+            d_c0 = dc
+        if needs[3]:
+            d_kernel = torch.mm(x.reshape(T * B, F).t(), dZ)
+        if needs[4]:
+            d_rec = torch.mm(h0.t(), G[0])
+            if T > 1:
+                d_rec.addmm_(H[:-1].reshape((T - 1) * B, U).t(), G[1:].reshape((T - 1) * B, 4 * U))
+        if ctx.has_bias and needs[5]:
+            d_bias = dZ.sum(0)
+        return d_x, d_h0, d_c0, d_kernel, d_rec, d_bias, None
+
+
+class GRUSequence(torch.autograd.Function):
+    """Whole-sequence GRU as ``keras.layers.GRU(reset_after=True)``, gate order (z, r, h).
+
+    ``bias`` is Keras' (2, 3U) array (row 0 input bias, row 1 recurrent bias) or None.
+    """
+
+    @staticmethod
+    def forward(ctx, x, h0, kernel, recurrent_kernel, bias, gate):
+        T, B, F = x.shape
+        U = recurrent_kernel.shape[0]
+        opts = dict(dtype=x.dtype, device=x.device)
+        x2 = x.reshape(T * B, F)
+        if bias is not None:
+            Xp = torch.addmm(bias[0], x2, kernel).view(T, B, 3 * U)
+            b_rec = bias[1]
+        else:
+            Xp = torch.mm(x2, kernel).view(T, B, 3 * U)
+            b_rec = None
+        # per step, saved for backward: [z, r, recurrent_h, hh] (hh = tanh candidate)
+        S = torch.empty(T, B, 4 * U, **opts)
+        H = torch.empty(T, B, U, **opts)
+        h = h0
+        for t in range(T):
+            s, xp = S[t], Xp[t]
+            rh = torch.addmm(b_rec, h, recurrent_kernel) if b_rec is not None else torch.mm(h, recurrent_kernel)
+            zr = s[:, : 2 * U]
+            torch.add(xp[:, : 2 * U], rh[:, : 2 * U], out=zr)
+            _gate_(zr, gate)
+            z, r = s[:, :U], s[:, U : 2 * U]
+            s[:, 2 * U : 3 * U].copy_(rh[:, 2 * U :])
+            hh = s[:, 3 * U :]
+            torch.addcmul(xp[:, 2 * U :], r, rh[:, 2 * U :], out=hh)  # x_h + r * recurrent_h
+            hh.tanh_()
+            ht = H[t]
+            torch.mul(z, h, out=ht)  # z * h_prev + (1 - z) * hh, as Keras writes it
+            ht.addcmul_(1.0 - z, hh)
+            h = ht
+        ctx.gate = gate
+        ctx.has_bias = bias is not None
+        ctx.consumed = False
+        ctx.set_materialize_grads(False)
+        ctx.save_for_backward(x, h0, kernel, recurrent_kernel, S, H)
+        return H, H[-1].clone()
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, dH, dh_last):
+        if ctx.consumed:
+            raise _consumed_error()
+        ctx.consumed = True
+        x, h0, kernel, recurrent_kernel, S, H = ctx.saved_tensors
+        gate = ctx.gate
+        T, B, F = x.shape
+        U = recurrent_kernel.shape[0]
+        dh = dh_last.clone() if dh_last is not None else torch.zeros_like(h0)
+        rk_t = recurrent_kernel.t()
+        for t in range(T - 1, -1, -1):
+            if dH is not None:
+                dh.add_(dH[t])
+            s = S[t]
+            z, r, rec_h, hh = s[:, :U], s[:, U : 2 * U], s[:, 2 * U : 3 * U], s[:, 3 * U :]
+            h_prev = H[t - 1] if t > 0 else h0
+            d_hh = (dh * (1.0 - z)).mul_(1.0 - hh * hh)  # grad of the candidate's pre-activation
+            d_az = (dh * (h_prev - hh)).mul_(_gate_grad(z, gate))
+            d_ar = (d_hh * rec_h).mul_(_gate_grad(r, gate))
+            d_rec_h = d_hh * r
+            dh_direct = dh * z
+            # slots become [dz, dr, d recurrent_h, d x_h]
+            z.copy_(d_az)
+            r.copy_(d_ar)
+            rec_h.copy_(d_rec_h)
+            hh.copy_(d_hh)
+            dh = torch.addmm(dh_direct, s[:, : 3 * U], rk_t)
+        needs = ctx.needs_input_grad
+        d_x = d_h0 = d_kernel = d_rec = d_bias = None
+        S2 = S.view(T * B, 4 * U)
+        d_zr, d_xh, d_rec_all = S2[:, : 2 * U], S2[:, 3 * U :], S2[:, : 3 * U]
+        if needs[0]:
+            d_x = torch.mm(d_zr, kernel[:, : 2 * U].t())
+            d_x.addmm_(d_xh, kernel[:, 2 * U :].t())
+            d_x = d_x.view(T, B, F)
+        if needs[1]:
+            d_h0 = dh
+        if needs[2]:
+            x2t = x.reshape(T * B, F).t()
+            d_kernel = torch.cat([torch.mm(x2t, d_zr), torch.mm(x2t, d_xh)], dim=1)
+        if needs[3]:
+            d_rec = torch.mm(h0.t(), S[0][:, : 3 * U])
+            if T > 1:
+                d_rec.addmm_(H[:-1].reshape((T - 1) * B, U).t(), S[1:].reshape((T - 1) * B, 4 * U)[:, : 3 * U])
+        if ctx.has_bias and needs[4]:
+            d_bias = torch.stack([torch.cat([d_zr.sum(0), d_xh.sum(0)]), d_rec_all.sum(0)])
+        return d_x, d_h0, d_kernel, d_rec, d_bias, None
+
+
+def lstm_sequence(x, h0, c0, kernel, recurrent_kernel, bias, gate="hard_sigmoid_keras2"):
+    """Run an LSTM over a time-major sequence.
+
+    Args:
+        x: (T, B, F) inputs, time-major.
+        h0, c0: (B, U) initial states.
+        kernel: (F, 4U); recurrent_kernel: (U, 4U); bias: (4U,) or None (Keras layout).
+        gate: one of ``GATES``.
+
+    Returns:
+        ``(H (T, B, U), h_T, c_T)``.
+    """
+    if gate not in GATES:
+        raise ValueError(f"lstm_sequence: gate must be one of {GATES}, got {gate!r}")
+    if not x.is_contiguous():
+        x = x.contiguous()
+    return LSTMSequence.apply(x, h0, c0, kernel, recurrent_kernel, bias, gate)
+
+
+def gru_sequence(x, h0, kernel, recurrent_kernel, bias, gate="hard_sigmoid_keras2"):
+    """Run a GRU (Keras ``reset_after=True``) over a time-major sequence.
+
+    Args:
+        x: (T, B, F) inputs, time-major.
+        h0: (B, U) initial state.
+        kernel: (F, 3U); recurrent_kernel: (U, 3U); bias: (2, 3U) or None (Keras layout).
+        gate: one of ``GATES``.
+
+    Returns:
+        ``(H (T, B, U), h_T)``.
+    """
+    if gate not in GATES:
+        raise ValueError(f"gru_sequence: gate must be one of {GATES}, got {gate!r}")
+    if not x.is_contiguous():
+        x = x.contiguous()
+    return GRUSequence.apply(x, h0, kernel, recurrent_kernel, bias, gate)
+
+
+def lstm_sequence_autograd(x, h0, c0, kernel, recurrent_kernel, bias, activation, recurrent_activation):
+    """Any-activation LSTM with autograd, iterating ``x_proj.unbind(0)`` (no T^2 indexing)."""
+    xp = torch.matmul(x, kernel)
+    if bias is not None:
+        xp = xp + bias
+    h, c, outs = h0, c0, []
+    for xp_t in xp.unbind(0):
+        z = xp_t + torch.matmul(h, recurrent_kernel)
+        z_i, z_f, z_c, z_o = torch.chunk(z, 4, dim=1)
+        c = recurrent_activation(z_f) * c + recurrent_activation(z_i) * activation(z_c)
+        h = recurrent_activation(z_o) * activation(c)
+        outs.append(h)
+    return torch.stack(outs, 0), h, c
+
+
+def gru_sequence_autograd(x, h0, kernel, recurrent_kernel, bias, activation, recurrent_activation):
+    """Any-activation GRU (reset_after=True) with autograd over ``x_proj.unbind(0)``."""
+    xp = torch.matmul(x, kernel)
+    if bias is not None:
+        xp = xp + bias[0]
+    h, outs = h0, []
+    for xp_t in xp.unbind(0):
+        hp = torch.matmul(h, recurrent_kernel)
+        if bias is not None:
+            hp = hp + bias[1]
+        x_z, x_r, x_h = torch.chunk(xp_t, 3, dim=1)
+        h_z, h_r, h_h = torch.chunk(hp, 3, dim=1)
+        z = recurrent_activation(x_z + h_z)
+        r = recurrent_activation(x_r + h_r)
+        hh = activation(x_h + r * h_h)
+        h = z * h + (1.0 - z) * hh
+        outs.append(h)
+    return torch.stack(outs, 0), h
