@@ -1,0 +1,308 @@
+"""Euler angles <-> rotation matrices and forward kinematics, vectorised over frames.
+
+Conventions (BVH): angles are in degrees; rotation channels compose in the order a joint's
+CHANNELS line lists them, as intrinsic rotations, so ``Zrotation Xrotation Yrotation`` means
+``R = Rz @ Rx @ Ry``. A joint's local transform is its translation (OFFSET, or position
+channels) followed by ``R``; its world transform is ``parent_world @ local``.
+
+Example:
+    >>> import numpy as np
+    >>> R = euler_to_matrix(np.array([90.0, 0.0, 0.0]), "ZXY")
+    >>> np.round(R @ np.array([1.0, 0.0, 0.0]), 6)
+    array([0., 1., 0.])
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+__all__ = ["euler_to_matrix", "matrix_to_euler", "forward_kinematics"]
+
+_AXIS = {"X": 0, "Y": 1, "Z": 2}
+_HALF_RAD = np.pi / 360.0  # degrees -> half the angle in radians
+# Frames per chunk are chosen so the working set of one chunk stays near this many floats.
+_CHUNK_FLOATS = 1 << 18
+
+
+def _parse_order(order: str | Sequence[str]) -> tuple[int, int, int]:
+    """Axis indices of a 3-letter Tait-Bryan order such as "ZXY" (case-insensitive)."""
+    letters = "".join(order).upper()
+    if len(letters) != 3 or set(letters) != {"X", "Y", "Z"}:
+        raise ValueError(
+            f"rotation order must be a permutation of 'XYZ' (one of XYZ, XZY, YXZ, YZX, ZXY, "
+            f"ZYX), got {order!r}")
+    return _AXIS[letters[0]], _AXIS[letters[1]], _AXIS[letters[2]]
+
+
+def _parity(perm: Sequence[int]) -> float:
+    """+1 for the cyclic orders (XYZ, YZX, ZXY), -1 for the others."""
+    return 1.0 if (perm[1] - perm[0]) % 3 == 1 else -1.0
+
+
+def _cos_sin(angles_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of angles in degrees via the half-angle tangent.
+
+    numpy's float64 tan is SIMD-vectorised while sin and cos are not (about 7x faster
+    here); the rational half-angle formulas are accurate to a few ulp everywhere,
+    including near 180 degrees where tan(theta/2) is large.
+    """
+    t = np.tan(angles_deg * _HALF_RAD)
+    t2 = t * t
+    inv = 1.0 / (1.0 + t2)
+    c = (1.0 - t2) * inv
+    s = (t + t) * inv
+    return c, s
+
+
+def _xyz_elements(ca, sa, cb, sb, cc, sc) -> list[list[np.ndarray]]:
+    """The 9 elements of Rx(a) @ Ry(b) @ Rz(c), from cosines and sines."""
+    sasb = sa * sb
+    casb = ca * sb
+    return [
+        [cb * cc, -(cb * sc), sb],
+        [ca * sc + sasb * cc, ca * cc - sasb * sc, -(sa * cb)],
+        [sa * sc - casb * cc, sa * cc + casb * sc, ca * cb],
+    ]
+
+
+def euler_to_matrix(angles_deg: np.ndarray, order: str) -> np.ndarray:
+    """Rotation matrices from Euler angles in degrees, for any of the 6 Tait-Bryan orders.
+
+    ``angles_deg[..., k]`` is the angle about axis ``order[k]``, and the result is
+    ``R_order[0] @ R_order[1] @ R_order[2]`` (intrinsic, as BVH composes its channels).
+
+    Args:
+        angles_deg: array (..., 3) of angles in degrees.
+        order: axis order, e.g. ``"ZXY"`` (a permutation of ``"XYZ"``).
+
+    Returns:
+        float64 array (..., 3, 3).
+
+    Example:
+        >>> R = euler_to_matrix(np.array([[0.0, 90.0, 0.0]]), "XYZ")
+        >>> np.round(R[0] @ np.array([0.0, 0.0, 1.0]), 6)
+        array([1., 0., 0.])
+    """
+    perm = _parse_order(order)
+    angles = np.asarray(angles_deg, dtype=np.float64)
+    if angles.shape[-1:] != (3,):
+        raise ValueError(f"angles_deg must have shape (..., 3), got {angles.shape}")
+    c, s = _cos_sin(angles)
+    # R_i(a) R_j(b) R_k(c) = Q (Rx(pa) Ry(pb) Rz(pc)) Q^T with Q = [e_i e_j e_k], p = det Q,
+    # so R[perm[m], perm[n]] = XYZ(p*angles)[m, n]: one closed form serves all 6 orders.
+    s = s * _parity(perm)
+    e = _xyz_elements(c[..., 0], s[..., 0], c[..., 1], s[..., 1], c[..., 2], s[..., 2])
+    out = np.empty(angles.shape[:-1] + (3, 3))
+    for m in range(3):
+        for n in range(3):
+            out[..., perm[m], perm[n]] = e[m][n]
+    return out
+
+
+def matrix_to_euler(matrices: np.ndarray, order: str) -> np.ndarray:
+    """Euler angles in degrees from rotation matrices; the inverse of `euler_to_matrix`.
+
+    The middle angle is in [-90, 90]; the outer two in (-180, 180]. At gimbal lock
+    (middle angle +-90 degrees) the last angle is set to 0 and the first absorbs the rest,
+    so ``euler_to_matrix(matrix_to_euler(R, o), o)`` reproduces ``R`` there too.
+
+    Args:
+        matrices: array (..., 3, 3) of rotation matrices.
+        order: axis order, e.g. ``"ZYX"``.
+
+    Returns:
+        float64 array (..., 3) of angles in degrees, ``[..., k]`` about axis ``order[k]``.
+
+    Example:
+        >>> R = euler_to_matrix(np.array([10.0, -20.0, 30.0]), "YZX")
+        >>> np.round(matrix_to_euler(R, "YZX"), 6)
+        array([ 10., -20.,  30.])
+    """
+    i, j, k = _parse_order(order)
+    p = _parity((i, j, k))
+    R = np.asarray(matrices, dtype=np.float64)
+    if R.shape[-2:] != (3, 3):
+        raise ValueError(f"matrices must have shape (..., 3, 3), got {R.shape}")
+    # For R = R_i(a) R_j(b) R_k(c): R[i,k] = p sin b, R[j,k] = -p sin a cos b,
+    # R[k,k] = cos a cos b, R[i,j] = -p cos b sin c, R[i,i] = cos b cos c.
+    cos_b = np.hypot(R[..., i, i], R[..., i, j])
+    b = np.arctan2(p * R[..., i, k], cos_b)
+    a = np.arctan2(-p * R[..., j, k], R[..., k, k])
+    c = np.arctan2(-p * R[..., i, j], R[..., i, i])
+    # Gimbal lock: with c = 0, column j of R is R_i(a) e_j, which gives a alone.
+    lock = cos_b < 1e-9
+    if np.any(lock):
+        a_lock = np.arctan2(p * R[..., k, j], R[..., j, j])
+        a = np.where(lock, a_lock, a)
+        c = np.where(lock, 0.0, c)
+    return np.degrees(np.stack([a, b, c], axis=-1))
+
+
+def forward_kinematics(
+    parents: np.ndarray,
+    offsets: np.ndarray,
+    rot_index: np.ndarray,
+    rot_perm: np.ndarray,
+    pos_index: np.ndarray,
+    channels: np.ndarray,
+    *,
+    add_positions: bool = False,
+    end_sites: dict[int, np.ndarray] | None = None,
+) -> np.ndarray:
+    """World positions of every joint (then end sites) for every frame.
+
+    Vectorised over frames (and over joints of the same depth); the only Python loops run
+    over depth levels and over chunks of frames, which bound the working memory.
+
+    Args:
+        parents: (J,) parent index per joint, -1 for roots; parents precede children.
+        offsets: (J, 3) OFFSET of each joint.
+        rot_index: (J, 3) column of ``channels`` holding the angle about each axis of the
+            joint's rotation order, -1 where the joint has no such channel (angle 0).
+        rot_perm: (J, 3) axis indices (0=X, 1=Y, 2=Z) of each joint's rotation order.
+        pos_index: (J, 3) column holding the X, Y, Z position channel, -1 where absent.
+        channels: (F, C) channel values (degrees for rotations).
+        add_positions: position channels add to the OFFSET instead of replacing it.
+        end_sites: joint index -> (3,) end-site offset; appended after the joints, in
+            increasing joint index (file order), when given.
+
+    Returns:
+        float64 array (F, J + len(end_sites), 3).
+    """
+    parents = np.asarray(parents, dtype=np.intp)
+    offsets = np.asarray(offsets, dtype=np.float64)
+    channels = np.asarray(channels, dtype=np.float64)
+    n_frames = channels.shape[0]
+    n_joints = parents.shape[0]
+    end_sites = end_sites or {}
+    site_joints = np.array(sorted(end_sites), dtype=np.intp)
+    n_out = n_joints + site_joints.size
+    out = np.empty((n_frames, n_out, 3))
+    if n_frames == 0 or n_out == 0:
+        return out
+    plan = _fk_plan(parents, rot_index, rot_perm, pos_index, site_joints)
+    site_offsets = (np.stack([np.asarray(end_sites[j], np.float64) for j in site_joints])
+                    if site_joints.size else np.zeros((0, 3)))
+    chunk = max(1, min(n_frames, _CHUNK_FLOATS // (18 * max(1, plan["n_rot"]) + 3 * n_out)))
+    for f0 in range(0, n_frames, chunk):
+        f1 = min(n_frames, f0 + chunk)
+        _fk_chunk(plan, offsets, channels[f0:f1], add_positions, site_offsets, out[f0:f1])
+    return out
+
+
+def _fk_plan(parents, rot_index, rot_perm, pos_index, site_joints) -> dict:
+    """Index arrays for `_fk_chunk`, computed once per call (cheap: a loop over joints)."""
+    n_joints = parents.shape[0]
+    has_child = np.zeros(n_joints, dtype=bool)
+    has_child[parents[parents >= 0]] = True
+    has_child[site_joints] = True
+    rot_joints = np.flatnonzero(has_child)  # leaves' rotations move nothing we output
+    row = np.full(n_joints, -1, dtype=np.intp)
+    row[rot_joints] = np.arange(rot_joints.size)
+    depth = np.zeros(n_joints, dtype=np.intp)
+    for j in range(n_joints):
+        if parents[j] >= 0:
+            depth[j] = depth[parents[j]] + 1
+    levels = []
+    for d in range(int(depth.max()) + 1 if n_joints else 0):
+        joints = np.flatnonzero(depth == d)
+        rj = joints[has_child[joints]]
+        pj = parents[joints]
+        lev = {
+            "joints": joints,
+            "parent_joints": np.maximum(pj, 0),
+            "parent_rows": row[np.maximum(pj, 0)],
+            "is_root": pj < 0,
+            "rot_rows": row[rj],
+            "rot_parent_rows": row[np.maximum(parents[rj], 0)],
+            "rot_is_root": parents[rj] < 0,
+        }
+        # position channels of this level: (local joint position, axis, channel column)
+        li, ax = np.nonzero(pos_index[joints] >= 0)
+        lev["pos_local"], lev["pos_axis"] = li, ax
+        lev["pos_col"] = pos_index[joints][li, ax]
+        levels.append(lev)
+    # rotation-order groups (most skeletons use one or two orders)
+    groups = []
+    perms = rot_perm[rot_joints]
+    for perm in {tuple(p) for p in perms.tolist()}:
+        rows = np.flatnonzero((perms == np.array(perm)).all(axis=1))
+        groups.append((perm, _parity(perm), rows))
+    return {"n_rot": rot_joints.size, "rot_joints": rot_joints, "rot_index": rot_index[rot_joints],
+            "levels": levels, "groups": groups, "row": row, "site_joints": site_joints,
+            "needs_zero": bool((rot_index[rot_joints] < 0).any())}
+
+
+def _fk_chunk(plan, offsets, channels, add_positions, site_offsets, out) -> None:
+    n = channels.shape[0]
+    chT = np.ascontiguousarray(channels.T)  # (C, n): per-channel rows are contiguous
+    n_rot = plan["n_rot"]
+    # local rotations of the joints that have children: L[r] is (3, 3, n)
+    L = np.empty((n_rot, 3, 3, n))
+    if n_rot:
+        idx = plan["rot_index"]
+        if plan["needs_zero"]:
+            chT_ext = np.concatenate([chT, np.zeros((1, n))])
+            ang = chT_ext[np.where(idx < 0, chT.shape[0], idx)]
+        else:
+            ang = chT[idx]  # (n_rot, 3, n)
+        c, s = _cos_sin(ang)
+        for perm, parity, rows in plan["groups"]:
+            whole = rows.size == n_rot
+            cg = c if whole else c[rows]
+            sg = s if whole else s[rows]
+            if parity < 0:
+                sg = -sg
+            e = _xyz_elements(cg[:, 0], sg[:, 0], cg[:, 1], sg[:, 1], cg[:, 2], sg[:, 2])
+            for m in range(3):
+                for k in range(3):
+                    if whole:
+                        L[:, perm[m], perm[k]] = e[m][k]
+                    else:
+                        L[rows, perm[m], perm[k]] = e[m][k]
+    W = np.empty_like(L)  # world rotations, same rows
+    P = np.empty((offsets.shape[0], 3, n))  # world positions, (J, 3, n)
+    for lev in plan["levels"]:
+        joints = lev["joints"]
+        # local translations: OFFSET, with position channels replacing or adding
+        T = np.repeat(offsets[joints][:, :, None], n, axis=2)
+        if lev["pos_col"].size:
+            vals = chT[lev["pos_col"]]
+            if add_positions:
+                T[lev["pos_local"], lev["pos_axis"]] += vals
+            else:
+                T[lev["pos_local"], lev["pos_axis"]] = vals
+        if lev["is_root"].all():
+            P[joints] = T
+        else:
+            Wp = W[lev["parent_rows"]]  # (m, 3, 3, n)
+            pos = P[lev["parent_joints"]]
+            pos += Wp[:, :, 0] * T[:, None, 0] + Wp[:, :, 1] * T[:, None, 1] \
+                + Wp[:, :, 2] * T[:, None, 2]
+            roots = lev["is_root"]
+            if roots.any():
+                pos[roots] = T[roots]
+            P[joints] = pos
+        rr = lev["rot_rows"]
+        if rr.size:
+            if lev["rot_is_root"].all():
+                W[rr] = L[rr]
+            else:
+                A = W[lev["rot_parent_rows"]]
+                B = L[rr]
+                Wl = A[:, :, 0, None] * B[:, None, 0] + A[:, :, 1, None] * B[:, None, 1] \
+                    + A[:, :, 2, None] * B[:, None, 2]
+                rroots = lev["rot_is_root"]
+                if rroots.any():
+                    Wl[rroots] = B[rroots]
+                W[rr] = Wl
+    n_joints = offsets.shape[0]
+    out[:, :n_joints] = P.transpose(2, 0, 1)
+    sites = plan["site_joints"]
+    if sites.size:
+        Ws = W[plan["row"][sites]]
+        so = site_offsets[:, :, None]
+        ps = P[sites] + Ws[:, :, 0] * so[:, None, 0] + Ws[:, :, 1] * so[:, None, 1] \
+            + Ws[:, :, 2] * so[:, None, 2]
+        out[:, n_joints:] = ps.transpose(2, 0, 1)
