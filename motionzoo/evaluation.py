@@ -67,8 +67,12 @@ def resolve_data(data: Any, n_seeds: int, n_frames: int, *, cm_per_unit: float |
         what: the argument name used in error messages.
     """
     if hasattr(data, "seeds") and hasattr(data, "parents"):
-        seed, truth = data.seeds(n_seeds, n_frames)
         parents = data.parents
+        if parents is None:
+            raise ValueError(
+                f"{what}: the dataset has no skeleton (parents is None); IJV needs the parent of "
+                f"every joint: build it from BVH files or pass skeleton=")
+        seed, truth = data.seeds(n_seeds, n_frames)
         names = getattr(data, "joint_names", None)
         if normalizer is None:
             normalizer = getattr(data, "normalizer", None)
@@ -226,8 +230,10 @@ class EvaluationReport:
             cells = []
             for name in self.names:
                 v = self.table[name][col]
-                text = "nan" if not np.isfinite(v) else f"{v:.{digits}f}"
-                cells.append(text + (unit if col in ("IJV_avg", "MID_avg", "IJV_above") else ""))
+                if not np.isfinite(v):
+                    cells.append("nan")
+                else:
+                    cells.append(f"{v:.{digits}f}" + (unit if col in ("IJV_avg", "MID_avg", "IJV_above") else ""))
             lines.append(f"| {col} | " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 

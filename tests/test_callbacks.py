@@ -101,6 +101,20 @@ def test_every_n_epochs_repeats_values_and_seeds_are_drawn_once(windows, monkeyp
     assert "val_ijv" not in hist.history
 
 
+def test_default_stateful_mode_with_a_zoo_model(windows):
+    import motionzoo
+
+    x, y, val = windows
+    keras.utils.set_random_seed(2)
+    model = motionzoo.build("lstm1", input_dim=D, units=8)
+    model.compile(optimizer="rmsprop", loss="mse")
+    cb = MotionQuality(val, n_frames=4, n_seeds=3)            # mode="stateful"
+    hist = model.fit(x, y, epochs=1, batch_size=32, verbose=0, callbacks=[cb])
+    window = MotionQuality(val, n_frames=4, n_seeds=3, mode="window").compute(model)
+    # after the seed both schemes predict the same first frame; over 4 frames they agree closely
+    assert hist.history["val_ijv"][0] == pytest.approx(window["val_ijv"], rel=1e-3, abs=1e-6)
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="n_seeds must be an integer >= 1"):
         MotionQuality((None, None, PARENTS), n_seeds=0)

@@ -1,0 +1,330 @@
+"""Figures 1-3 of Khan et al. (2017) and a skeleton animation (GIF).
+
+Every function builds a ``matplotlib.figure.Figure`` on an Agg canvas (no pyplot,
+no GUI, no global backend switch, nothing shown), returns it, and saves a PNG/GIF
+when ``path`` is given.
+
+- :func:`plot_ijv_per_frame` (Fig. 1): IJV per generated frame, one line per model.
+- :func:`plot_ijv_per_joint` (Fig. 2): IJV per joint, averaged over models, joint names on the axis.
+- :func:`plot_ijv_vs_energy` (Fig. 3): IJV on the samples whose energy exceeds a threshold
+  (top) and the share of samples kept (bottom), against the threshold.
+- :func:`animate_skeleton`: seed frames in blue, generated frames in green, several views.
+
+Example:
+    >>> from motionzoo import plots
+    >>> report = motionzoo.evaluate_models({"LSTM3": m3}, test_ds)               # doctest: +SKIP
+    >>> plots.plot_ijv_per_frame(report, path="fig1.png")                       # doctest: +SKIP
+    >>> plots.animate_skeleton(np.concatenate([seed, gen]), ds.parents, "walk.gif",
+    ...                        seed_frames=len(seed), fps=ds.fps)               # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+
+from motionzoo.evaluation import GROUND_TRUTH, EvaluationReport
+
+__all__ = ["plot_ijv_per_frame", "plot_ijv_per_joint", "plot_ijv_vs_energy", "animate_skeleton",
+           "SEED_COLOR", "GENERATED_COLOR"]
+
+SEED_COLOR = "tab:blue"
+GENERATED_COLOR = "tab:green"
+# GIF frame delays are whole hundredths of a second and viewers slow down anything under
+# 2/100 s, so animations play at most 50 frames per second (longer strides beyond that)
+_GIF_MAX_FPS = 50.0
+
+
+def _figure(**kwargs) -> Figure:
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Figure, path: str | os.PathLike | None) -> Figure:
+    if path is not None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, format="png", dpi=fig.dpi, bbox_inches="tight")
+    return fig
+
+
+def _ijv_label(report: Any) -> str:
+    if isinstance(report, EvaluationReport) and not report.settings.get("cm_known", True):
+        return "IJV (data units)"
+    return "IJV (cm)"
+
+
+def plot_ijv_per_frame(report: EvaluationReport | Mapping[str, np.ndarray], path: str | os.PathLike | None = None,
+                       *, ground_truth: bool = False, title: str | None = "IJV per generated frame") -> Figure:
+    """Fig. 1: IJV at each generated frame, averaged over samples, one line per model.
+
+    Args:
+        report: an :class:`~motionzoo.evaluation.EvaluationReport`, or a dict name -> (F,) array.
+        path: PNG written when given.
+        ground_truth: also draw the ground-truth row (dashed grey) when the report has one.
+        title: axes title, or None.
+
+    Returns:
+        The Figure (one axes; one line per model).
+
+    Example:
+        >>> fig = plot_ijv_per_frame({"LSTM3": np.linspace(0, 1, 400)})
+        >>> len(fig.axes[0].lines)
+        1
+    """
+    curves = dict(report.ijv_per_frame) if isinstance(report, EvaluationReport) else dict(report)
+    if not curves:
+        raise ValueError("plot_ijv_per_frame: nothing to plot; expected at least one model")
+    fig = _figure(figsize=(7, 4), dpi=100)
+    ax = fig.add_subplot()
+    for name, values in curves.items():
+        values = np.asarray(values, dtype=float)
+        if values.ndim != 1:
+            raise ValueError(f"plot_ijv_per_frame: {name!r} must be a (F,) array, found shape {values.shape}")
+        if name == GROUND_TRUTH:
+            if ground_truth:
+                ax.plot(np.arange(1, values.size + 1), values, "--", color="grey", label=name)
+            continue
+        ax.plot(np.arange(1, values.size + 1), values, label=str(name))
+    ax.set_xlabel("generated frame")
+    ax.set_ylabel(_ijv_label(report))
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def _bone_names(report: EvaluationReport, joint_names: Sequence[str] | None) -> list[str]:
+    k = report.joints.size
+    if joint_names is None:
+        return list(report.joint_names) if report.joint_names else [str(j) for j in report.joints]
+    names = [str(n) for n in joint_names]
+    if len(names) == k:
+        return names
+    if len(names) > int(report.joints.max()):            # all J names: keep the joints with a parent
+        return [names[j] for j in report.joints]
+    raise ValueError(
+        f"plot_ijv_per_joint: joint_names has {len(names)} names; expected {k} (one per joint with a "
+        f"parent) or all joints (more than {int(report.joints.max())})")
+
+
+def plot_ijv_per_joint(report: EvaluationReport, joint_names: Sequence[str] | None = None,
+                       path: str | os.PathLike | None = None, *, per_model: bool = False,
+                       title: str | None = "IJV per joint") -> Figure:
+    """Fig. 2: IJV of each joint (its bone to the parent), averaged over models, samples and frames.
+
+    Args:
+        report: an :class:`~motionzoo.evaluation.EvaluationReport`.
+        joint_names: all J joint names, or the K names of joints with a parent; default the
+            report's.
+        path: PNG written when given.
+        per_model: one bar group per model instead of the average over models.
+        title: axes title, or None.
+
+    Returns:
+        The Figure (one axes, one bar per joint; joint names as x tick labels).
+    """
+    names = _bone_names(report, joint_names)
+    models = [n for n in report.names if n != GROUND_TRUTH] or list(report.names)
+    k = len(names)
+    fig = _figure(figsize=(max(6.0, 0.28 * k + 2), 4.5), dpi=100)
+    ax = fig.add_subplot()
+    x = np.arange(k)
+    if per_model:
+        width = 0.8 / len(models)
+        for i, name in enumerate(models):
+            ax.bar(x + (i - (len(models) - 1) / 2) * width, report.ijv_per_joint[name], width, label=name)
+        ax.legend()
+    else:
+        ax.bar(x, np.mean([report.ijv_per_joint[n] for n in models], axis=0), 0.8, color="tab:red",
+               label="mean of " + ", ".join(models))
+    ax.set_xticks(x, names, rotation=90, fontsize=8)
+    ax.set_xlim(-0.6, k - 0.4)
+    ax.set_xlabel("joint")
+    ax.set_ylabel(_ijv_label(report))
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3, axis="y")
+    return _save(fig, path)
+
+
+def plot_ijv_vs_energy(report: EvaluationReport, thresholds: Sequence[float] | None = None,
+                       path: str | os.PathLike | None = None, *,
+                       title: str | None = "IJV against motion energy") -> Figure:
+    """Fig. 3: IJV on samples whose energy exceeds each threshold (top), share kept (bottom).
+
+    Args:
+        report: an :class:`~motionzoo.evaluation.EvaluationReport`.
+        thresholds: energy thresholds; default 50 steps from 0 to the 95th percentile of all
+            rows' sample energies.
+        path: PNG written when given.
+        title: figure title, or None.
+
+    Returns:
+        The Figure: two axes sharing x, one line per row (models and ground truth) in each.
+        Where no sample of a row is kept its top line has a gap (NaN).
+    """
+    if thresholds is None:
+        every = np.concatenate([report.energy[n] for n in report.names])
+        top = float(np.quantile(every, 0.95)) if every.size else 1.0
+        thresholds = np.linspace(0.0, top if top > 0 else 1.0, 50)
+    t = np.asarray(thresholds, dtype=float).reshape(-1)
+    ijv, kept = report.ijv_above_energy(t)
+    fig = _figure(figsize=(7, 6), dpi=100)
+    ax_top, ax_bottom = fig.subplots(2, 1, sharex=True)
+    for name in report.names:
+        style = dict(color="grey", linestyle="--") if name == GROUND_TRUTH else {}
+        ax_top.plot(t, ijv[name], label=name, **style)
+        ax_bottom.plot(t, 100 * kept[name], label=name, **style)
+    ax_top.set_ylabel(_ijv_label(report).replace("IJV", "IJV of kept samples"))
+    ax_bottom.set_ylabel("samples kept (%)")
+    ax_bottom.set_xlabel("energy threshold")
+    ax_bottom.set_ylim(0, 102)
+    for ax in (ax_top, ax_bottom):
+        ax.grid(alpha=0.3)
+    ax_top.legend()
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+# --- skeleton animation -------------------------------------------------------------------
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _view_axes(view: str, up: str) -> tuple[int, int]:
+    """(horizontal, vertical) coordinate indices of an orthographic view."""
+    u = _AXES[up]
+    rest = [i for i in range(3) if i != u]          # the two ground-plane axes, in x, y, z order
+    if view == "front":
+        return rest[0], u
+    if view == "side":
+        return rest[1], u
+    if view == "top":
+        return rest[0], rest[1]
+    raise ValueError(f"animate_skeleton: views: expected 'front', 'side', 'top' or '3d', found {view!r}")
+
+
+def animate_skeleton(positions: np.ndarray, parents: Sequence[int], path: str | os.PathLike,
+                     seed_frames: int = 0, fps: float = 30, views: Sequence[str] = ("front", "side", "top"),
+                     *, up: str = "y", max_frames: int = 200, size: float = 3.0, dpi: int = 72,
+                     title: str | None = None) -> Path:
+    """Animate a skeleton to a GIF: seed frames in blue, generated frames in green.
+
+    Long sequences are subsampled to at most ``max_frames`` GIF frames (and to at most 50
+    frames per second, since GIF delays are whole hundredths); the animation still plays in
+    real time, each GIF frame lasting ``stride / fps`` seconds.
+
+    Args:
+        positions: (F, J, 3) or (F, 3J) joint positions, the seed's frames first.
+        parents: (J,) parent index per joint (-1 for a root).
+        path: the GIF written.
+        seed_frames: how many leading frames are seed (drawn blue); the rest are generated (green).
+        fps: frame rate of ``positions``.
+        views: any of ``"front"``, ``"side"``, ``"top"`` (orthographic projections) and ``"3d"``,
+            drawn side by side.
+        up: the vertical axis of the data (``"y"`` for BVH).
+        max_frames: upper bound on the GIF's frame count.
+        size: inches per view.
+        dpi: resolution.
+        title: figure title; the frame counter follows it.
+
+    Returns:
+        The path written. The GIF has ``len(range(0, F, stride))`` frames.
+
+    Example:
+        >>> animate_skeleton(np.concatenate([seed, gen]), ds.parents, "walk.gif",
+        ...                  seed_frames=len(seed), fps=ds.fps)      # doctest: +SKIP
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    parents = np.asarray(parents, dtype=int)
+    J = parents.size
+    pos = np.asarray(positions, dtype=float)
+    if pos.ndim == 2 and pos.shape[1] == 3 * J:
+        pos = pos.reshape(pos.shape[0], J, 3)
+    if pos.ndim != 3 or pos.shape[1:] != (J, 3) or pos.shape[0] == 0:
+        raise ValueError(
+            f"animate_skeleton: positions: expected (F, {J}, 3) or (F, {3 * J}) with F >= 1 for {J} "
+            f"joints, found shape {np.shape(positions)}")
+    if up not in _AXES:
+        raise ValueError(f"animate_skeleton: up: expected 'x', 'y' or 'z', found {up!r}")
+    if not views:
+        raise ValueError("animate_skeleton: views: expected at least one view")
+    if not fps > 0 or max_frames < 1:
+        raise ValueError(f"animate_skeleton: fps must be > 0 and max_frames >= 1, found {fps!r}, {max_frames!r}")
+    n = pos.shape[0]
+    seed_frames = int(np.clip(seed_frames, 0, n))
+    stride = max(math.ceil(n / max_frames), math.ceil(fps / _GIF_MAX_FPS), 1)
+    frames = np.arange(0, n, stride)
+
+    child = np.flatnonzero(parents >= 0)
+    bones = np.stack([pos[:, child], pos[:, parents[child]]], axis=2)      # (F, K, 2, 3)
+    lo, hi = pos.reshape(-1, 3).min(0), pos.reshape(-1, 3).max(0)
+    half = 0.55 * max(float((hi - lo).max()), 1e-9)
+    mid = (lo + hi) / 2
+
+    fig = _figure(figsize=(size * len(views), size + 0.4), dpi=dpi)
+    artists = []
+    for i, view in enumerate(views):
+        if view == "3d":
+            ax = fig.add_subplot(1, len(views), i + 1, projection="3d")
+            # matplotlib's 3-D z is up: map the data's up axis there
+            order = [a for a in range(3) if a != _AXES[up]] + [_AXES[up]]
+            lines = [ax.plot([], [], [], color=SEED_COLOR, lw=2)[0] for _ in child]
+            for setter, a in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), order):
+                setter(mid[a] - half, mid[a] + half)
+            ax.set_box_aspect((1, 1, 1))
+            ax.set_xticks([]), ax.set_yticks([]), ax.set_zticks([])
+            artists.append(("3d", order, lines))
+        else:
+            h, v = _view_axes(view, up)
+            ax = fig.add_subplot(1, len(views), i + 1)
+            coll = LineCollection([], linewidths=2, colors=SEED_COLOR)
+            ax.add_collection(coll)
+            ax.set_xlim(mid[h] - half, mid[h] + half)
+            ax.set_ylim(mid[v] - half, mid[v] + half)
+            ax.set_aspect("equal")
+            ax.set_xticks([]), ax.set_yticks([])
+            artists.append(("2d", (h, v), coll))
+        ax.set_title(view)
+    label = fig.suptitle("")
+
+    def draw(f: int):
+        color = SEED_COLOR if f < seed_frames else GENERATED_COLOR
+        for kind, axes, art in artists:
+            if kind == "2d":
+                art.set_segments(bones[f][:, :, list(axes)])
+                art.set_color(color)
+            else:
+                for line, seg in zip(art, bones[f]):
+                    line.set_data_3d(*(seg[:, a] for a in axes))
+                    line.set_color(color)
+        state = "seed" if f < seed_frames else "generated"
+        label.set_text(f"{title + '  ' if title else ''}frame {f + 1}/{n} ({state})")
+        label.set_color(color)
+        return []
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False, cache_frame_data=False)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # through a temporary .gif in the same folder, renamed at the end: never a half file
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".gif", dir=path.parent)
+    os.close(fd)
+    try:
+        anim.save(tmp, writer=PillowWriter(fps=fps / stride))
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
