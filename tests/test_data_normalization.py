@@ -1,0 +1,85 @@
+"""Normalizer: round trip, zero variance, streaming fit, JSON state."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from motionzoo.data import Normalizer
+
+
+def test_round_trip_and_standardised_statistics():
+    rng = np.random.default_rng(0)
+    X = rng.normal([100.0, -5.0, 3.0], [20.0, 0.5, 7.0], size=(4000, 3))
+    n = Normalizer().fit(X)
+    Z = n.transform(X)
+    np.testing.assert_allclose(Z.mean(0), 0.0, atol=1e-12)
+    np.testing.assert_allclose(Z.std(0), 1.0, rtol=1e-12)
+    np.testing.assert_allclose(n.inverse_transform(Z), X, rtol=1e-12, atol=1e-10)
+    # float32 batches stay float32 and round-trip to float32 precision
+    X32 = X.astype(np.float32).reshape(40, 100, 3)
+    Z32 = n.transform(X32)
+    assert Z32.dtype == np.float32 and Z32.shape == (40, 100, 3)
+    np.testing.assert_allclose(n.inverse_transform(Z32), X32, rtol=1e-5, atol=1e-4)
+
+
+def test_zero_variance_features_give_no_nan_or_inf():
+    X = np.column_stack([np.linspace(0, 1, 50), np.full(50, 12.5), np.full(50, 0.0)])
+    n = Normalizer().fit(X)
+    assert n.scale_.tolist()[1:] == [1.0, 1.0]
+    Z = n.transform(X)
+    assert np.isfinite(Z).all()
+    np.testing.assert_array_equal(Z[:, 1:], 0.0)
+    np.testing.assert_allclose(n.inverse_transform(Z), X, atol=1e-12)
+    # constant up to float32 rounding still counts as constant, not as a tiny scale
+    Xn = np.column_stack([np.linspace(0, 1, 50), 150.0 + 1e-6 * np.sin(np.arange(50))])
+    assert Normalizer().fit(Xn).scale_[1] == 1.0
+
+
+def test_partial_fit_equals_fit_and_weights_equal_repeats():
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=(999, 5)) * 3 + 40
+    full = Normalizer().fit(X)
+    stream = Normalizer()
+    for c in np.array_split(X, 7):
+        stream.partial_fit(c)
+    np.testing.assert_allclose(stream.mean_, full.mean_, rtol=1e-12)
+    np.testing.assert_allclose(stream.scale_, full.scale_, rtol=1e-10)
+    w = rng.integers(0, 4, size=999)
+    weighted = Normalizer().fit(X, sample_weight=w)
+    repeated = Normalizer().fit(np.repeat(X, w, axis=0))
+    np.testing.assert_allclose(weighted.mean_, repeated.mean_, rtol=1e-12)
+    np.testing.assert_allclose(weighted.scale_, repeated.scale_, rtol=1e-10)
+
+
+def test_json_state_save_load(tmp_path):
+    X = np.random.default_rng(2).normal(size=(100, 6)) * [1, 2, 3, 4, 5, 0]
+    n = Normalizer().fit(X)
+    d = n.to_dict()
+    json.dumps(d)  # plain data
+    path = n.save(tmp_path / "normalizer.json")
+    m = Normalizer.load(path)
+    np.testing.assert_array_equal(m.mean_, n.mean_)
+    np.testing.assert_array_equal(m.scale_, n.scale_)
+    np.testing.assert_array_equal(m.transform(X), n.transform(X))
+    assert Normalizer.from_dict(d).get_config() == n.get_config()
+    assert not Normalizer.from_dict(Normalizer().to_dict()).fitted
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(ValueError, match="bad.json"):
+        Normalizer.load(tmp_path / "bad.json")
+    with pytest.raises(ValueError, match="format"):
+        Normalizer.from_dict({"mean": [0.0]})
+
+
+def test_options_and_errors():
+    X = np.array([[0.0, 10.0], [2.0, 30.0]])
+    assert Normalizer(with_std=False).fit(X).transform(X).tolist() == [[-1.0, -10.0], [1.0, 10.0]]
+    assert Normalizer(with_mean=False).fit(X).transform(X).tolist() == [[0.0, 1.0], [2.0, 3.0]]
+    g = Normalizer(per_feature=False).fit(X)
+    assert g.mean_.tolist() == [10.5, 10.5]
+    np.testing.assert_allclose(g.scale_, np.std(X))
+    with pytest.raises(RuntimeError, match="not fitted"):
+        Normalizer().transform(X)
+    with pytest.raises(ValueError, match="fitted on 2 features"):
+        Normalizer().fit(X).transform(np.zeros((3, 5)))
