@@ -86,8 +86,8 @@ def _format(motion: Motion, precision: int) -> str:
         for c in children[j]:
             emit(c, depth + 1)
         if j in sk.end_sites:
-            lines += [f"{ind}\tEnd Site", f"{ind}\t{{",
-                      f"{ind}\t\tOFFSET {vec(sk.end_sites[j])}", f"{ind}\t}}"]
+            lines.extend([f"{ind}\tEnd Site", f"{ind}\t{{",
+                          f"{ind}\t\tOFFSET {vec(sk.end_sites[j])}", f"{ind}\t}}"])
         lines.append(ind + "}")
 
     # Children are emitted depth-first in file order, which reproduces the joint order
