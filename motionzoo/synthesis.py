@@ -5,9 +5,10 @@ Two schemes produce the same first frame (``model.predict(seed)``):
 - ``mode="window"`` is the paper's scheme (Khan et al. 2017, section 3): predict the
   next frame from the window, append it, drop the oldest frame and run the whole
   window again. Each new frame costs a full ``T``-step pass.
-- ``mode="stateful"`` runs the seed through the model once, one recurrent
-  ``model.step`` per seed frame, then feeds each prediction back with one more
-  ``step``, carrying the recurrent state. Each new frame costs one step, about
+- ``mode="stateful"`` runs the seed through the model once (for a ``MotionModel``
+  one full-sequence pass of its recurrent layers, otherwise one ``model.step`` per
+  seed frame), then feeds each prediction back with one ``step``, carrying the
+  recurrent state. Each new frame costs one step, about
   ``T`` times less (``benchmarks/generation.py`` prints the ratio).
 
 The two are not the same function after the first frame: the window scheme
@@ -118,13 +119,48 @@ def _window_chunk(model, x, n_frames: int, progbar, done: int):
     return out
 
 
+def _sequence_states(model, x):
+    """Recurrent states after the frames ``x`` (B, T, D) from one full-sequence pass, or None.
+
+    A seed fed one ``step`` at a time costs T small matmuls per layer; the layers' own
+    sequence kernels (``keras.layers.RNN.inner_loop``) do the same in one input matmul
+    and are several times faster. This applies to models that, like
+    ``motionzoo.models.MotionModel``, chain ``recurrent_layers`` (Keras RNN layers) and
+    lay out their states layer by layer; anything else returns None and is seeded with
+    ``step``.
+    """
+    layers = getattr(model, "recurrent_layers", None)
+    if not layers or not all(
+            isinstance(layer, keras.layers.RNN) and not layer.go_backwards and not layer.stateful
+            and callable(getattr(layer, "get_initial_state", None)) for layer in layers):
+        return None
+    batch = int(x.shape[0])
+    h, states = x, []
+    for layer in layers:
+        init = list(layer.get_initial_state(batch))
+        last, outputs, new = layer.inner_loop(sequences=h, initial_state=init, mask=None,
+                                              training=False)
+        new = list(new) if isinstance(new, (list, tuple)) else [new]
+        if len(new) != len(init):
+            return None
+        states.extend(new)
+        h = outputs if layer.return_sequences else ops.expand_dims(last, 1)
+    if len(states) != len(model.get_initial_state(batch)):
+        return None
+    return states
+
+
 def _stateful_chunk(model, x, n_frames: int, progbar, done: int):
     """Seed once through ``step``, then one ``step`` per new frame carrying the state."""
     batch, length = int(x.shape[0]), int(x.shape[1])
-    states = model.get_initial_state(batch)
-    y = None
-    for t in range(length):
-        y, states = model.step(x[:, t], states)
+    states = _sequence_states(model, x[:, :-1]) if length > 1 else None
+    if states is not None:
+        y, states = model.step(x[:, -1], states)
+    else:
+        states = model.get_initial_state(batch)
+        y = None
+        for t in range(length):
+            y, states = model.step(x[:, t], states)
     out = [_check_prediction(_last_frame(y), int(x.shape[-1]))]
     if progbar is not None:
         progbar.update(done + 1)

@@ -6,15 +6,16 @@ import pytest
 
 import keras
 
-from motionzoo.models.layers import MotionLSTM
-from motionzoo.synthesis import generate, load_npz, save_npz
+from motionzoo.models import MotionModel
+from motionzoo.models.layers import MotionGRU, MotionLSTM
+from motionzoo.synthesis import _sequence_states, generate, load_npz, save_npz
 
 D = 6  # 2 joints x 3
 
 
 @keras.saving.register_keras_serializable(package="motionzoo_tests")
 class StandIn(keras.Model):
-    """Small MotionModel stand-in: stacked MotionLSTM + Dense with the step protocol."""
+    """A user's model with the step protocol but not a MotionModel: seeded by step()."""
 
     def __init__(self, dim=D, units=(16, 12), output_mode="last", **kwargs):
         super().__init__(**kwargs)
@@ -39,11 +40,15 @@ class StandIn(keras.Model):
         return self.head(h), new
 
 
-def _model(output_mode="last", seed=0, out_dim=D):
+def _model(output_mode="last", seed=0, out_dim=D, cls="motion"):
     keras.utils.set_random_seed(seed)
-    model = StandIn(dim=out_dim, output_mode=output_mode)
-    model(np.zeros((1, 3, D), "float32"))
-    return model
+    if cls == "standin":
+        model = StandIn(dim=out_dim, output_mode=output_mode)
+        model(np.zeros((1, 3, D), "float32"))
+        return model
+    seq = output_mode == "sequence"
+    rnn = [MotionLSTM(16, return_sequences=True), MotionLSTM(12, return_sequences=seq)]
+    return MotionModel(rnn, [keras.layers.Dense(out_dim)], output_mode=output_mode, input_dim=D)
 
 
 def _seeds(n=5, t=12, dim=D, rs=0):
@@ -72,9 +77,10 @@ def _manual_window(model, seed, n):
     return np.stack(out, 1)
 
 
+@pytest.mark.parametrize("cls", ["motion", "standin"])
 @pytest.mark.parametrize("output_mode", ["last", "sequence"])
-def test_first_frame_of_both_modes_equals_predict(output_mode):
-    model, seed = _model(output_mode), _seeds()
+def test_first_frame_of_both_modes_equals_predict(output_mode, cls):
+    model, seed = _model(output_mode, cls=cls), _seeds()
     ref = np.asarray(model.predict(seed, verbose=0))
     ref = ref[:, -1] if output_mode == "sequence" else ref
     for mode in ("window", "stateful"):
@@ -102,7 +108,7 @@ def test_stateful_keeps_history_the_window_drops():
     # With long memory (forget gate saturated open) the schemes differ after frame 1:
     # the window restarts from zero state without its oldest frame, stateful keeps it.
     model, seed = _model(), _seeds(n=3, t=4)
-    for rnn in model.rnns:
+    for rnn in model.recurrent_layers:
         k, r, b = rnn.get_weights()
         u = rnn.units
         b[u:2 * u] = 10.0  # forget gate = clip(0.2 * 10 + 0.5) = 1
@@ -113,8 +119,9 @@ def test_stateful_keeps_history_the_window_drops():
     assert np.abs(s[:, 1:] - w[:, 1:]).max() > 1e-3
 
 
-def test_stateful_step_by_step_reference():
-    model, seed = _model(), _seeds(n=2, t=5)
+@pytest.mark.parametrize("cls", ["motion", "standin"])
+def test_stateful_step_by_step_reference(cls):
+    model, seed = _model(cls=cls), _seeds(n=2, t=5)
     out = generate(model, seed, 3, mode="stateful", verbose=0)
     # the stateful result continued from predicted frames equals the window model run
     # on the whole growing history (no frame dropped)
@@ -123,6 +130,36 @@ def test_stateful_step_by_step_reference():
         y = np.asarray(model.predict(hist, verbose=0))
         np.testing.assert_allclose(out[:, i], y, atol=1e-5, rtol=0)
         hist = np.concatenate([hist, y[:, None]], axis=1)
+
+
+@pytest.mark.parametrize("layer", [MotionLSTM, MotionGRU])
+def test_sequence_seed_pass_equals_stepping(layer):
+    # the full-sequence seed pass hands step() the same states as stepping frame by frame
+    keras.utils.set_random_seed(3)
+    model = MotionModel([layer(10, return_sequences=True), layer(7)], [keras.layers.Dense(D)],
+                        input_dim=D)
+    x = keras.ops.convert_to_tensor(_seeds(n=3, t=9))
+    fast = _sequence_states(model, x)
+    slow = model.get_initial_state(3)
+    for t in range(9):
+        _, slow = model.step(x[:, t], slow)
+    assert len(fast) == len(slow) == (4 if layer is MotionLSTM else 2)
+    for a, b in zip(fast, slow):
+        np.testing.assert_allclose(keras.ops.convert_to_numpy(a), keras.ops.convert_to_numpy(b),
+                                   atol=1e-5, rtol=0)
+    assert _sequence_states(_model(cls="standin"), x) is None  # not a MotionModel: step() seeding
+
+
+def test_zoo_model_and_zero_velocity_baseline():
+    import motionzoo
+
+    model = motionzoo.build("lstm1", input_dim=D, units=8)
+    seed = _seeds(n=2, t=10)
+    s = generate(model, seed, 3, mode="stateful", verbose=0)
+    np.testing.assert_allclose(s[:, 0], np.asarray(model.predict(seed, verbose=0)), atol=1e-5, rtol=0)
+    zero = motionzoo.build("zero_velocity", input_dim=D)  # no recurrent layers, no states
+    np.testing.assert_array_equal(generate(zero, seed, 4, mode="stateful", verbose=0),
+                                  np.repeat(seed[:, -1:], 4, axis=1))
 
 
 def test_batching_and_single_seed_shapes():
