@@ -3,7 +3,7 @@ name: lstm3_seq
 builder: lstm3_seq
 description: >-
   LSTM3 trained with a next-frame target at every time step (every LSTM returns sequences, Dense(3J) at every step); generates like LSTM3.
-reference: Fragkiadaki et al. (2015); Martinez et al. (2017): sequence-to-sequence next-frame training
+reference: Fragkiadaki et al. (2015); Martinez et al. (2017), sequence-to-sequence next-frame training
 architecture:
   cell: lstm
   layers: 3

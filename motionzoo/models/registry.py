@@ -54,6 +54,7 @@ class _Entry:
     name: str
     builder: Callable[..., keras.Model]
     config: dict | None  # None: read zoo_configs/<name>.yaml on demand
+    zoo: bool = False  # a zoo entry (its config is zoo_configs/<name>.yaml)
 
 
 _REGISTRY: dict[str, _Entry] = {}
@@ -89,7 +90,7 @@ def register_model(name: str | None = None, *, config: str | Path | Mapping | No
             cfg = _load_config(config)
             cfg.setdefault("name", key)
             cfg.setdefault("builder", key)
-        _REGISTRY[key] = _Entry(key, fn, cfg)
+        _REGISTRY[key] = _Entry(key, fn, cfg, zoo=config is None)
         return fn
 
     return decorator

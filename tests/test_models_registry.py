@@ -1,0 +1,166 @@
+"""The registry: YAML agreement, build from name / path / dict, overrides and their errors."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import keras
+import numpy as np
+import pytest
+import yaml
+
+import motionzoo
+from motionzoo.models import (ZOO_CONFIG_DIR, ConfigError, MotionModel, build, get_config,
+                              list_models, register_model, valid_overrides)
+from motionzoo.models import registry
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+ZOO_NAMES = sorted(p.stem for p in (REPO_ROOT / "zoo_configs").glob("*.yaml"))
+
+
+class StandInSkeleton:
+    """What the registry needs of a Skeleton: names, parents, offsets."""
+
+    def __init__(self):
+        self.names = ["hips", "spine", "head", "leg"]
+        self.parents = np.array([-1, 0, 1, 0])
+        self.offsets = np.array([[0, 0, 0], [0, 10, 0], [0, 8, 0], [3, -9, 0]], dtype=float)
+
+    @property
+    def n_joints(self):
+        return len(self.names)
+
+
+def test_zoo_config_dir_is_the_top_level_folder():
+    assert ZOO_CONFIG_DIR == REPO_ROOT / "zoo_configs"
+
+
+def test_every_registered_name_has_a_yaml_and_vice_versa():
+    assert sorted(n for n, e in registry._REGISTRY.items() if e.zoo) == ZOO_NAMES
+    for expected in ("lstm1", "lstm2", "lstm3", "gru3", "lstm3_residual", "lstm3_seq",
+                     "lstm3_fk", "zero_velocity", "lstm3_small"):
+        assert expected in ZOO_NAMES
+
+
+@pytest.mark.parametrize("name", ZOO_NAMES)
+def test_yaml_files_name_their_own_entry_and_builder(name):
+    raw = yaml.safe_load((REPO_ROOT / "zoo_configs" / f"{name}.yaml").read_text())
+    assert raw["name"] == name and raw["builder"] == name
+    assert set(raw) == set(registry.TOP_LEVEL_FIELDS)
+    assert raw["description"] and raw["reference"]
+    assert get_config(name) == raw
+    # the builder's docstring says where the entry comes from
+    assert registry._REGISTRY[name].builder.__doc__
+
+
+def test_small_entries_are_cpu_sized():
+    for n in (1, 2, 3):
+        arch = get_config(f"lstm{n}_small")["architecture"]
+        assert arch["units"] == 256 and arch["layers"] == n
+
+
+def test_list_models_pattern():
+    assert list_models("lstm?") == ["lstm1", "lstm2", "lstm3"]
+    assert "lstm3_fk" in list_models("lstm3*") and "gru3" not in list_models("lstm3*")
+    assert list_models() == sorted(list_models())
+    assert motionzoo.list_models is list_models
+
+
+def test_get_config_returns_a_copy():
+    cfg = get_config("lstm3")
+    cfg["architecture"]["units"] = 7
+    assert get_config("lstm3")["architecture"]["units"] == 1000
+
+
+def test_unknown_model_suggests_close_names():
+    with pytest.raises(ConfigError, match=r"unknown model 'lstm4'.*did you mean.*'lstm1'"):
+        build("lstm4", input_dim=6)
+    with pytest.raises(ConfigError, match=r"did you mean 'lstm3_residual'"):
+        get_config("lstm3_resid")
+
+
+def test_unknown_override_names_it_and_lists_valid_keys():
+    with pytest.raises(ConfigError) as info:
+        build("lstm3", input_dim=6, unitz=8)
+    message = str(info.value)
+    assert "'unitz'" in message and "did you mean 'units'" in message
+    for key in ("units", "layers", "learning_rate", "optimizer", "loss", "window", "batch_size"):
+        assert key in message
+    assert "units" not in valid_overrides(get_config("zero_velocity"))
+
+
+def test_overrides_reach_the_model_and_its_config():
+    model = build("lstm2", input_dim=6, units=[5, 7], learning_rate=0.01, batch_size=8)
+    assert [l.units for l in model.recurrent_layers] == [5, 7]
+    assert float(keras.ops.convert_to_numpy(model.optimizer.learning_rate)) == pytest.approx(0.01)
+    assert model.zoo_config["data"]["batch_size"] == 8
+    assert model.zoo_config["architecture"]["units"] == [5, 7]
+    assert model.name == "lstm2" and model.window == 200
+    with pytest.raises(ConfigError, match="one per layer"):
+        build("lstm2", input_dim=6, units=[5, 7, 9])
+    model = build("lstm1", input_dim=6, units=4, optimizer="adam", loss="mae", window=50)
+    assert isinstance(model.optimizer, keras.optimizers.Adam) and model.loss == "mae"
+    assert model.window == 50
+
+
+def test_build_from_yaml_path_and_dict(tmp_path):
+    cfg = get_config("lstm3_small")
+    cfg["name"] = "my_small"
+    cfg["architecture"].update(units=6, layers=2)
+    path = tmp_path / "my_small.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    for source in (path, str(path), cfg):
+        model = build(source, input_dim=9, compile=False)
+        assert isinstance(model, MotionModel) and model.name == "my_small"
+        assert [l.units for l in model.recurrent_layers] == [6, 6]
+        assert not model.compiled
+
+
+def test_bad_config_files_are_reported_with_the_field(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nbuilder: lstm3\narchitecture: {}\nextra: 1\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml: unknown field\(s\) \['extra'\]"):
+        build(bad, input_dim=6)
+    cfg = get_config("lstm3")
+    del cfg["architecture"]["recurrent_initializer"]
+    with pytest.raises(ConfigError, match="missing field 'recurrent_initializer'"):
+        build(cfg, input_dim=6)
+    cfg = get_config("lstm3")
+    cfg["builder"] = "lstm33"
+    with pytest.raises(ConfigError, match="builder 'lstm33' is not registered"):
+        build(cfg, input_dim=6)
+    with pytest.raises(ConfigError, match="does not exist"):
+        build(tmp_path / "missing.yaml", input_dim=6)
+
+
+def test_input_dim_from_dataset_or_skeleton():
+    class StandInDataset:
+        n_features = 15
+        skeleton = None
+        normalizer = None
+
+    assert build("lstm1_small", dataset=StandInDataset(), units=4).input_dim == 15
+    assert build("lstm1_small", skeleton=StandInSkeleton(), units=4).input_dim == 12
+    with pytest.raises(ConfigError, match="input_dim=, dataset= or skeleton="):
+        build("lstm1_small")
+
+
+def test_register_model_for_users_own_builder():
+    cfg = get_config("lstm1_small")
+    cfg.update(name="user_lstm", builder="user_lstm")
+    calls = []
+
+    @register_model("user_lstm", config=cfg)
+    def user_lstm(config, *, input_dim, window, skeleton, normalizer):
+        """A user's builder."""
+        calls.append(config["architecture"]["units"])
+        return registry._REGISTRY["lstm1_small"].builder(config, input_dim=input_dim,
+                                                         window=window)
+
+    try:
+        assert "user_lstm" in list_models()
+        model = build("user_lstm", input_dim=6, units=3)
+        assert calls == [3] and model.recurrent_layers[0].units == 3
+        with pytest.raises(ConfigError, match="already registered"):
+            register_model("user_lstm", config=cfg)(user_lstm)
+    finally:
+        registry._REGISTRY.pop("user_lstm", None)
