@@ -1,0 +1,167 @@
+"""MotionSequence on real BVH files: exact windows, skeleton checks, short files, zero variance, cache."""
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from motionzoo.bvh import read_bvh
+from motionzoo.data import MotionSequence, split
+from motionzoo.data.cache import PositionCache
+
+
+@pytest.fixture(scope="module")
+def cmu131(bvh_dir):
+    return sorted((bvh_dir / "cmu_bvh11").glob("131_0*.bvh"))
+
+
+def test_windows_equal_read_bvh_position_slices(cmu131, tmp_path):
+    ds = MotionSequence(cmu131, window=200, step=100, batch_size=5, shuffle=False, normalize=False,
+                        cache_dir=tmp_path)
+    pos = [read_bvh(p).positions().astype(np.float32).reshape(-1, 93) for p in cmu131]
+    starts = [list(range(0, len(p) - 200, 100)) for p in pos]
+    assert [len(s) for s in starts] == [8, 11, 10]  # 994, 1247, 1102 frames
+    assert ds.n_windows == 29 and len(ds) == 6 and ds.n_features == 93
+    assert ds.fps == pytest.approx(120.0, rel=1e-4) and ds.joint_names[0] == "Hips" and ds.parents[0] == -1
+    expected = [(f, s) for f, ss in enumerate(starts) for s in ss]
+    X = np.concatenate([ds[i][0] for i in range(len(ds))])
+    y = np.concatenate([ds[i][1] for i in range(len(ds))])
+    for k, (f, s) in enumerate(expected):
+        np.testing.assert_array_equal(X[k], pos[f][s:s + 200])
+        np.testing.assert_array_equal(y[k], pos[f][s + 200])
+    # the same from the cache, and from a directory source
+    again = MotionSequence(cmu131[0].parent, window=200, step=100, batch_size=5, shuffle=False,
+                           normalize=False, cache_dir=tmp_path)
+    np.testing.assert_array_equal(again[3][0], ds[3][0])
+
+
+def test_mixed_skeletons_raise_naming_files_and_first_difference(bvh_dir, cmu131, tmp_path):
+    other = bvh_dir / "cmu_fairmotion" / "01_01.bvh"
+    with pytest.raises(ValueError) as err:
+        MotionSequence([cmu131[0], other], window=100, cache_dir=tmp_path)
+    msg = str(err.value)
+    assert "01_01.bvh" in msg and "131_01.bvh" in msg
+    assert "joint 2 is 'LeftUpLeg' where the first file has 'LeftHip'" in msg
+    # selecting the joints the files share by name makes them one dataset
+    ds = MotionSequence([cmu131[0], other], window=100, step=100, shuffle=False, normalize=False,
+                        joints="shared", cache_dir=tmp_path)
+    shared = [n for n in read_bvh(cmu131[0]).skeleton.names if n in set(read_bvh(other).skeleton.names)]
+    assert ds.joint_names == shared and 3 < len(shared) < 31
+    full = read_bvh(other)
+    idx = [full.skeleton.names.index(n) for n in shared]
+    f, s = ds.index
+    k = int(np.flatnonzero(f == 1)[0])
+    batch = np.concatenate([ds[i][0] for i in range(len(ds))])
+    np.testing.assert_array_equal(batch[k], full.positions()[s[k]:s[k] + 100, idx].astype(np.float32).reshape(100, -1))
+    with pytest.raises(ValueError, match="not found"):
+        MotionSequence([cmu131[0]], window=100, joints=["Hips", "NoSuchJoint"], cache_dir=tmp_path)
+
+
+def test_short_files_are_skipped_with_a_warning_naming_them(bvh_dir, tmp_path):
+    d = bvh_dir / "bandai_namco_dataset1"
+    files = [d / "dataset-1_walk_normal_001.bvh", d / "dataset-1_dash_normal_001.bvh",
+             d / "dataset-1_run_normal_001.bvh"]
+    with pytest.warns(UserWarning, match="shorter than window") as rec:
+        ds = MotionSequence(files, window=50, step=25, cache_dir=tmp_path)
+    msg = str(rec[0].message)
+    assert "dataset-1_dash_normal_001.bvh (20 frames)" in msg and "dataset-1_run_normal_001.bvh (24 frames)" in msg
+    assert "walk_normal" not in msg
+    assert ds.files == [str(files[0])] and ds.n_windows == (195 - 51) // 25 + 1
+
+
+def test_zero_variance_features_stay_finite(bvh_dir, tmp_path):
+    # Bandai-Namco: the joint_Root never moves (3 constant features); Mixamo: static fingers
+    bandai = bvh_dir / "bandai_namco_dataset1" / "dataset-1_walk_normal_001.bvh"
+    ds = MotionSequence([bandai], window=50, step=10, cache_dir=tmp_path)
+    n = ds.normalizer
+    assert np.count_nonzero(n.var_ == 0) == 3 and np.all(n.scale_[n.var_ == 0] == 1.0)
+    X, y = ds[0]
+    assert np.isfinite(X).all() and np.isfinite(y).all()
+    assert np.all(X[..., n.var_ == 0] == 0)
+    mixamo = bvh_dir / "pypi_bvhtoolbox" / "test_freebvh.bvh"
+    for root in ("global", "window"):
+        ds = MotionSequence([mixamo], window=30, step=5, root=root, targets="sequence", cache_dir=tmp_path)
+        assert ds.n_features == 165 and ds.fps == pytest.approx(30.0, rel=1e-4)
+        for i in range(len(ds)):
+            X, y = ds[i]
+            assert np.isfinite(X).all() and np.isfinite(y).all() and np.abs(X).max() < 1e4
+        seed, truth = ds.seeds(2, 20)
+        assert np.isfinite(seed).all() and seed.shape == (2, 30, 165) and truth.shape == (2, 20, 165)
+
+
+def _entries(d):
+    return sorted(d.glob("positions-*.npz"))
+
+
+def test_cache_reuse_invalidation_and_corruption_recovery(bvh_dir, tmp_path, monkeypatch):
+    src = bvh_dir / "xia_deep_motion_editing" / "depressed_18_000.bvh"
+    path = tmp_path / "take.bvh"
+    shutil.copy(src, path)
+    cache = tmp_path / "cache"
+    truth = read_bvh(path).positions().astype(np.float32).reshape(-1, 93)
+    kw = dict(window=50, step=50, shuffle=False, normalize=False, cache_dir=cache)
+
+    ds = MotionSequence([path], **kw)
+    assert len(_entries(cache)) == 1
+    np.testing.assert_array_equal(ds[0][0][1], truth[50:100])
+
+    # a hit does not parse the file again
+    import motionzoo.bvh
+    real_read = motionzoo.bvh.read_bvh
+    monkeypatch.setattr(motionzoo.bvh, "read_bvh", lambda *a, **k: pytest.fail("cache was not used"))
+    np.testing.assert_array_equal(MotionSequence([path], **kw)[0][0], ds[0][0])
+    monkeypatch.setattr(motionzoo.bvh, "read_bvh", real_read)
+
+    # a changed file is re-read: shift frame 0's root x by 10 units
+    lines = path.read_text().splitlines()
+    i = lines.index(next(l for l in lines if l.startswith("Frame Time"))) + 1
+    vals = lines[i].split()
+    vals[0] = repr(float(vals[0]) + 10.0)
+    lines[i] = " ".join(vals)
+    path.write_text("\n".join(lines) + "\n")
+    changed = MotionSequence([path], **kw)
+    assert len(_entries(cache)) == 2
+    np.testing.assert_allclose(changed[0][0][0, 0, 0::3], truth[0, 0::3] + 10.0, atol=1e-3)
+    np.testing.assert_array_equal(changed[0][0][0, 1:], truth[1:50])
+    fresh = read_bvh(path).positions().astype(np.float32).reshape(-1, 93)
+
+    # corrupt entries (truncated, garbage, valid zip with wrong data) are rebuilt, never trusted
+    entry = max(_entries(cache), key=os.path.getmtime)
+    good = entry.read_bytes()
+    for bad in (good[: len(good) // 2], b"not a zip at all", None):
+        if bad is None:
+            with np.load(entry) as z:
+                meta = z["meta"]
+                wrong = z["positions"] + 1.0
+            with open(entry, "wb") as f:
+                np.savez(f, positions=wrong.astype(np.float32), meta=meta)
+        else:
+            entry.write_bytes(bad)
+        rebuilt = MotionSequence([path], **kw)
+        np.testing.assert_array_equal(np.concatenate([rebuilt[0][0][0], rebuilt[0][1][:1]]), fresh[:51])
+        assert PositionCache(cache).load(entry.name[len("positions-"):-4]) is not None  # rewritten, valid
+    assert not list(cache.glob(".tmp-*"))  # atomic writes leave no temporaries
+
+
+def test_cache_dir_from_environment_and_disabled(bvh_dir, tmp_path, monkeypatch):
+    src = bvh_dir / "xia_deep_motion_editing" / "depressed_18_000.bvh"
+    monkeypatch.setenv("MOTIONZOO_CACHE_DIR", str(tmp_path / "env-cache"))
+    MotionSequence([src], window=50)
+    assert len(_entries(tmp_path / "env-cache")) == 1
+    MotionSequence([src], window=50, cache_dir=False)
+    assert len(_entries(tmp_path / "env-cache")) == 1
+
+
+def test_progress_bar_on_long_reads(cmu131, tmp_path, capsys):
+    MotionSequence(cmu131[:2], window=100, cache_dir=tmp_path, verbose=True)
+    out = capsys.readouterr().out
+    assert "2/2" in out
+
+
+def test_split_real_files_by_window(cmu131, tmp_path):
+    train, val, test = split(cmu131, val=4, test=4, window=200, step=100, cache_dir=tmp_path)
+    assert (val.n_windows, test.n_windows) == (4, 4) and train.n_windows >= 29 - 8 - 4
+    X, y = train[0]
+    assert X.shape == (min(32, train.n_windows), 200, 93) and y.shape == (X.shape[0], 93)
