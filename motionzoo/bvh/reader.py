@@ -77,15 +77,16 @@ def _parse(data: bytes, name: str, position_channels: str = "replace") -> Motion
 def _decode_header(raw: bytes, name: str) -> str:
     bad = raw.find(b"\x00")
     try:
-        if bad >= 0:
-            raise UnicodeDecodeError("utf-8", raw, bad, bad + 1, "NUL byte")
-        return raw.decode("utf-8-sig")
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as err:
-        line = raw.count(b"\n", 0, err.start) + 1
-        col = err.start - (raw.rfind(b"\n", 0, err.start) + 1) + 1
-        raise BVHError(f"{name}: line {line}, column {col}: expected text (UTF-8), found the "
-                       f"byte 0x{raw[err.start]:02x}; this looks like a binary file, not a BVH "
-                       f"file") from None
+        bad = err.start if bad < 0 else min(bad, err.start)
+    else:
+        if bad < 0:
+            return text
+    line = raw.count(b"\n", 0, bad) + 1
+    col = bad - (raw.rfind(b"\n", 0, bad) + 1) + 1
+    raise BVHError(f"{name}: line {line}, column {col}: expected text (UTF-8), found the byte "
+                   f"0x{raw[bad]:02x}; this looks like a binary file, not a BVH file")
 
 
 def _tokenize(text: str) -> list[tuple[str, int, int]]:
