@@ -86,9 +86,11 @@ def main() -> None:
     seed = np.cumsum(rng.normal(0, 0.05, (args.batch, args.window, args.features)), 1).astype("float32")
 
     # warm-up (first calls build kernels / caches) and a correctness check on the first frame
-    w1 = generate(model, seed, 1, mode="window", verbose=0)
-    s1 = generate(model, seed, 1, mode="stateful", verbose=0)
-    print(f"first frame |stateful - window| max = {np.abs(s1 - w1).max():.2e}")
+    w1 = generate(model, seed, args.window_frames, mode="window", verbose=0)
+    s1 = generate(model, seed, args.window_frames, mode="stateful", verbose=0)
+    diffs = ", ".join(f"frame {i + 1}: {d:.2e}" for i, d in enumerate(np.abs(s1 - w1).max(axis=(0, 2))))
+    print(f"|stateful - window| max per generated frame: {diffs} "
+          f"(frame values ~{np.abs(w1).mean():.2e})")
 
     nw, ns, b = args.window_frames, args.stateful_frames, args.batch
     tw, ts1, tsn = [], [], []

@@ -15,8 +15,9 @@ The two are not the same function after the first frame: the window scheme
 restarts the recurrent state from zero on a window that has lost its oldest
 frame, while the stateful scheme keeps the whole history. For an LSTM whose
 forget gates let the memory of the dropped frames fade within the window the
-difference is tiny (an untrained paper LSTM: below 1e-6 over hundreds of
-frames); a trained model with long memory can drift apart. Use ``"window"``
+difference is at float32 rounding level (the tests: 1e-5 over 15 frames for a
+60-frame window; ``benchmarks/generation.py`` prints it for paper-size LSTM3); a
+trained model with long memory can drift apart (the tests build one that does). Use ``"window"``
 to reproduce the paper's numbers and ``"stateful"`` for speed.
 
 Example:

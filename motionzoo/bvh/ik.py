@@ -18,8 +18,8 @@ joint rotations on a skeleton. For each joint, in file order (parents first):
   trip is exact even when bones stretch.
 
 On positions computed from a real BVH file the round trip positions -> BVH ->
-positions reproduces every joint (to ~1e-9 of the skeleton's size before text
-rounding). Bone lengths come from the skeleton for joints without position
+positions reproduces every joint (measured on all 46 files in ../shared/data/bvh:
+within 2e-8 of the skeleton's extent when written with 6 decimals). Bone lengths come from the skeleton for joints without position
 channels, so a generated motion whose bones stretch is written with the
 skeleton's bone lengths (directions are kept).
 
@@ -218,8 +218,8 @@ def positions_to_bvh(
         ValueError: positions of the wrong shape or non-finite, or ``frame_time <= 0``.
 
     Example:
-        >>> frames = generate(model, seed, 400)[0].reshape(400, -1, 3)   # doctest: +SKIP
-        >>> positions_to_bvh(frames * ds.normalizer_scale, skeleton, "gen.bvh")  # doctest: +SKIP
+        >>> frames = motionzoo.generate(model, seed, 400, normalizer=ds.normalizer)  # doctest: +SKIP
+        >>> positions_to_bvh(frames[0], ds.skeleton, "gen.bvh", frame_time=1 / ds.fps)  # doctest: +SKIP
     """
     from motionzoo.bvh import Motion, write_bvh
 
