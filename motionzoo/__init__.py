@@ -6,7 +6,7 @@ energy measure how real the result is.
 
 Importing motionzoo selects Keras' torch backend when ``KERAS_BACKEND`` is unset
 and calls ``torch.set_flush_denormal(True)`` (denormals slow the paper's LSTMs
-12-16x on CPU). Public names are loaded lazily, so ``import motionzoo`` is cheap.
+12-16x on CPU). The other public names are loaded on first use.
 
 Example:
     >>> import motionzoo
@@ -22,6 +22,10 @@ from typing import Any
 from motionzoo._backend import BackendError, ensure_torch_backend
 
 ensure_torch_backend()
+
+# Registers every serialisable layer, activation and model, so that keras.saving.load_model
+# needs no custom_objects once motionzoo is imported.
+import motionzoo.models  # noqa: E402,F401
 
 __version__ = "0.1.0"
 

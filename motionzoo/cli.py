@@ -1,11 +1,402 @@
-"""The ``motionzoo`` command line (filled in by the user-loop issue)."""
+"""The ``motionzoo`` command line: list, info, train, evaluate, generate, demo.
+
+Every command prints one clear line and exits non-zero on bad input, missing files or unwritable
+output, without a traceback (``MOTIONZOO_DEBUG=1`` shows it).
+"""
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+import textwrap
+from pathlib import Path
+from typing import Any, Sequence
+
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+_EPILOG = {
+    "list": """examples:
+  motionzoo list
+  motionzoo list 'lstm3*'""",
+    "info": """examples:
+  motionzoo info lstm3""",
+    "train": """examples:
+  motionzoo train lstm3_small --synthetic --out runs/lstm3_small --epochs 5
+  motionzoo train lstm3 --data ../shared/data/bvh/cmu_bvh11 --out runs/cmu_lstm3 units=256
+  motionzoo train my_model.yaml --data mocap/ --out runs/mine --time-budget 600
+  motionzoo train lstm3 --out runs/cmu_lstm3 --resume      # continue an interrupted run
+
+overrides are KEY=VALUE pairs of the entry's architecture/data fields (motionzoo info NAME),
+plus learning_rate, optimizer and loss; values are read as YAML (units=256, window=100).""",
+    "evaluate": """examples:
+  motionzoo evaluate runs/lstm1 runs/lstm2 runs/lstm3 --out eval/ --n-frames 400
+  motionzoo evaluate runs/* --data ../shared/data/bvh/cmu_bvh11 --out eval/ --n-seeds 50""",
+    "generate": """examples:
+  motionzoo generate runs/lstm3 --seed walk.bvh --frames 400 --out walk_continued.bvh
+  motionzoo generate runs/lstm3 --seed walk.bvh --start 120 --frames 240 --out walk.gif
+  motionzoo generate runs/lstm3 --seed walk.bvh --frames 400 --out walk.npz""",
+    "demo": """examples:
+  motionzoo demo --out demo_out
+  motionzoo demo --out demo_out --minutes 3""",
+}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="motionzoo", description="Recurrent models of motion capture data.")
-    parser.parse_args(argv)
-    parser.print_help()
+class CLIError(Exception):
+    """A usage problem reported as one line."""
+
+
+def _parse_value(text: str) -> Any:
+    import yaml
+
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+
+def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:
+    """``["units=256", "window=100"]`` -> ``{"units": 256, "window": 100}``."""
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise CLIError(f"override {pair!r} is not KEY=VALUE (e.g. units=256)")
+        out[key.strip().replace("-", "_")] = _parse_value(value)
+    return out
+
+
+def _writable_dir(path: str | os.PathLike) -> Path:
+    directory = Path(path)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        probe = directory / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as error:
+        raise CLIError(f"cannot write to output directory {directory}: {error.strerror or error}")
+    return directory
+
+
+def _example_skeleton():
+    from motionzoo.data.synthetic import human_skeleton
+
+    return human_skeleton()
+
+
+def _param_count(name: str) -> int:
+    from motionzoo.models import build
+
+    model = build(name, skeleton=_example_skeleton(), compile=False)
+    return int(model.count_params())
+
+
+def _one_line(text: str) -> str:
+    text = " ".join(str(text or "").split())
+    return text.split(". ")[0].rstrip(".")
+
+
+# ------------------------------------------------------------------ commands
+def cmd_list(args: argparse.Namespace) -> int:
+    from motionzoo.models import get_config, list_models
+
+    names = list_models(args.pattern)
+    if not names:
+        raise CLIError(f"no zoo entry matches {args.pattern!r}; try 'motionzoo list'")
+    width = max(len(n) for n in names)
+    print(f"{'name':<{width}}  {'params (64 joints)':>18}  description")
+    for name in names:
+        params = _param_count(name)
+        print(f"{name:<{width}}  {params:>18,}  {_one_line(get_config(name).get('description'))}")
     return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    import yaml
+
+    from motionzoo.models import get_config
+
+    config = get_config(args.name)
+    print(yaml.safe_dump(config, sort_keys=False).rstrip())
+    print(f"# parameters for 64 joints (192 features): {_param_count(args.name):,}")
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from motionzoo.training import train_run
+
+    if not args.resume and not args.synthetic and not args.data:
+        raise CLIError("pass --data DIR_OR_FILES or --synthetic (or --resume an existing run)")
+    if args.data and args.synthetic:
+        raise CLIError("pass either --data or --synthetic, not both")
+    for item in args.data or []:
+        if not Path(item).exists():
+            raise CLIError(f"training data {item} does not exist")
+    out = _writable_dir(args.out)
+    overrides = parse_overrides(args.overrides)
+    try:
+        run = train_run(args.model, out, data=args.data or None, synthetic=args.synthetic,
+                        epochs=args.epochs, patience=args.patience, resume=args.resume,
+                        overrides=overrides, seed=args.seed, cm_per_unit=args.cm_per_unit,
+                        time_budget=args.time_budget, verbose=args.verbose)
+    except KeyboardInterrupt:
+        print(f"\nmotionzoo: interrupted; the last finished epoch is saved in {out / 'last.keras'}; "
+              f"continue with: motionzoo train {args.model} --out {out} --resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    figures = ", ".join(f"{k}={v:.4g}" for k, v in run.metrics.items() if isinstance(v, float))
+    print(f"trained {run.name} for {run.metrics.get('epochs')} epochs -> {out}")
+    if figures:
+        print(f"  {figures}")
+    print(f"  model: {out / 'model.keras'}   history: {out / 'history.csv'}")
+    return 0
+
+
+def _evaluation_data(runs, data: Sequence[str] | None):
+    """Seeds for evaluation: --data files, else the first run's own test split."""
+    from motionzoo.training import make_splits
+
+    first = runs[0]
+    source = list(data) if data else first.training.get("source")
+    if source is None:
+        raise CLIError(f"{first.directory} does not record its data; pass --data")
+    if data:
+        for item in data:
+            if not Path(item).exists():
+                raise CLIError(f"evaluation data {item} does not exist")
+        source = [str(s) for s in source] if len(source) > 1 else str(source[0])
+        from motionzoo.data import MotionSequence
+
+        return MotionSequence(source, window=int(first.config["data"].get("window", 200)),
+                              step=int(first.config["data"].get("step", 100)), shuffle=False,
+                              normalize=False, cm_per_unit=first.cm_per_unit)
+    _, _, test = make_splits(first.config, source, seed=first.training.get("seed", 0),
+                             cm_per_unit=first.cm_per_unit)
+    if test is None or not test.n_windows:
+        raise CLIError(f"the run {first.directory} has no test windows; pass --data")
+    return test
+
+
+def _check_compatible(run, n_features: int, label: str) -> None:
+    want = int(run.model.inputs[0].shape[-1]) if getattr(run.model, "inputs", None) else None
+    if want is not None and want != n_features:
+        joints = f"{want // 3} joints" if want % 3 == 0 else f"{want} features"
+        raise CLIError(f"{label} has {n_features // 3} joints ({n_features} features) but the model "
+                       f"in {run.directory} was trained on {joints}: use data with the training "
+                       f"skeleton")
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from motionzoo import plots
+    from motionzoo.evaluation import evaluate_models
+    from motionzoo.training import load_run
+
+    runs = [load_run(d) for d in args.runs]
+    out = _writable_dir(args.out)
+    test = _evaluation_data(runs, args.data)
+    for run in runs:
+        _check_compatible(run, test.n_features, "the evaluation data")
+    models = {_unique_name(run, runs): run for run in runs}
+    report = evaluate_models({name: (run.model, run.normalizer) for name, run in models.items()},
+                             test, n_frames=args.n_frames, n_seeds=args.n_seeds, mode=args.mode,
+                             batch_size=args.batch_size)
+    report.save(out)
+    plots.plot_ijv_per_frame(report, path=out / "fig1_ijv_per_frame.png")
+    plots.plot_ijv_per_joint(report, test.joint_names, path=out / "fig2_ijv_per_joint.png")
+    plots.plot_ijv_vs_energy(report, path=out / "fig3_ijv_vs_energy.png")
+    print(report.to_markdown())
+    print(f"\nwrote {out / 'table.md'}, table.csv, table.json and fig1-3 PNGs in {out}")
+    return 0
+
+
+def _unique_name(run, runs) -> str:
+    names = [r.name for r in runs]
+    return run.name if names.count(run.name) == 1 else f"{run.name} ({run.directory.name})"
+
+
+def write_generated(path: Path, positions, *, seed_frames: int, skeleton, fps: float,
+                    cm_per_unit: float = 1.0) -> Path:
+    """Write generated positions (F, 3J) by the extension of ``path``: .bvh, .gif or .npz."""
+    import numpy as np
+
+    from motionzoo.synthesis import save_npz
+
+    suffix = path.suffix.lower()
+    positions = np.asarray(positions)
+    if suffix == ".bvh":
+        if skeleton is None:
+            raise CLIError("this run has no skeleton (trained on arrays); write .npz or .gif instead")
+        from motionzoo.bvh import positions_to_bvh
+
+        positions_to_bvh(positions, skeleton, path, frame_time=1.0 / fps)
+    elif suffix == ".gif":
+        from motionzoo.plots import animate_skeleton
+
+        if skeleton is None:
+            raise CLIError("this run has no skeleton; write .npz instead")
+        animate_skeleton(positions, skeleton.parents, path, seed_frames=seed_frames, fps=min(fps, 30))
+    elif suffix == ".npz":
+        save_npz(path, positions, fps=fps, joint_names=getattr(skeleton, "names", None),
+                 parents=getattr(skeleton, "parents", None), seed_frames=seed_frames)
+    else:
+        raise CLIError(f"--out {path}: expected a .bvh, .gif or .npz file, found {suffix or 'no extension'!r}")
+    return path
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from motionzoo.bvh import read_bvh
+    from motionzoo.synthesis import generate
+    from motionzoo.training import load_run
+
+    out = Path(args.out)
+    _writable_dir(out.parent if str(out.parent) else ".")
+    if out.suffix.lower() not in (".bvh", ".gif", ".npz"):
+        raise CLIError(f"--out {out}: expected a .bvh, .gif or .npz file")
+    if not Path(args.seed).is_file():
+        raise CLIError(f"seed file {args.seed} does not exist")
+    run = load_run(args.run)
+    motion = read_bvh(args.seed)
+    if run.skeleton is not None and list(motion.skeleton.names) != list(run.skeleton.names):
+        if set(run.skeleton.names) <= set(motion.skeleton.names):
+            motion_positions = motion.positions()[:, [motion.skeleton.index(n) for n in run.skeleton.names]]
+        else:
+            missing = [n for n in run.skeleton.names if n not in motion.skeleton.names][:5]
+            raise CLIError(f"seed {args.seed} has a different skeleton from the model in {run.directory}: "
+                           f"it lacks joints {missing} (model: {run.skeleton.n_joints} joints, "
+                           f"seed: {motion.skeleton.n_joints})")
+    else:
+        motion_positions = motion.positions()
+    frames = motion_positions.reshape(len(motion_positions), -1).astype(np.float32)
+    _check_compatible(run, frames.shape[1], f"seed {args.seed}")
+    window = int(run.config.get("data", {}).get("window", 200))
+    start = args.start
+    if start < 0 or start + window > len(frames):
+        raise CLIError(f"seed {args.seed} has {len(frames)} frames; a {window}-frame seed window "
+                       f"starting at frame {start} does not fit (use --start 0..{max(len(frames) - window, 0)})")
+    seed = frames[start:start + window]
+    generated = generate(run.model, seed[None], args.frames, mode=args.mode,
+                         normalizer=run.normalizer)[0]
+    motion_out = np.concatenate([seed, generated]) if args.include_seed else generated
+    write_generated(out, motion_out, seed_frames=window if args.include_seed else 0,
+                    skeleton=run.skeleton or motion.skeleton, fps=motion.fps)
+    print(f"generated {args.frames} frames after frames {start}-{start + window - 1} of {args.seed} -> {out}")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from motionzoo.demo import run_demo
+
+    run_demo(_writable_dir(args.out), minutes=args.minutes, seed=args.seed)
+    return 0
+
+
+# ------------------------------------------------------------------ parser
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="motionzoo",
+        description="Recurrent models of motion capture data (Khan et al. 2017): train, evaluate, "
+                    "generate.",
+        epilog="Start with: motionzoo demo --out demo_out",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    def add(name: str, help_text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help_text, description=help_text, epilog=_EPILOG[name],
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    p = add("list", "List the zoo's entries with their parameter counts.")
+    p.add_argument("pattern", nargs="?", default="*", help="shell-style name pattern (default: all)")
+    p.set_defaults(func=cmd_list)
+
+    p = add("info", "Show a zoo entry's full config.")
+    p.add_argument("name")
+    p.set_defaults(func=cmd_info)
+
+    p = add("train", "Train a zoo entry (or a YAML config) into a run directory.")
+    p.add_argument("model", help="zoo name or path to a YAML config")
+    p.add_argument("--data", nargs="+", metavar="DIR_OR_FILE", help="BVH files or directories")
+    p.add_argument("--synthetic", action="store_true", help="train on generated 64-joint data")
+    p.add_argument("--out", required=True, help="run directory")
+    p.add_argument("--epochs", type=int, default=100, help="most epochs (early stopping ends sooner)")
+    p.add_argument("--patience", type=int, default=5, help="EarlyStopping patience on val_loss")
+    p.add_argument("--resume", action="store_true", help="continue from the run's last checkpoint")
+    p.add_argument("--time-budget", type=float, default=None, metavar="SECONDS",
+                   help="stop training after this many seconds")
+    p.add_argument("--cm-per-unit", type=float, default=1.0,
+                   help="centimetres per BVH unit, for IJV/MID in cm (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="split and shuffle seed")
+    p.add_argument("--verbose", type=int, default=1, choices=(0, 1, 2))
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="config overrides")
+    p.set_defaults(func=cmd_train)
+
+    p = add("evaluate", "Table 1 and Figs. 1-3 for one or several runs plus ground truth.")
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--data", nargs="+", metavar="DIR_OR_FILE",
+                   help="BVH data to take seeds from (default: the first run's test split)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--n-frames", type=int, default=400, help="frames generated per seed (paper: 400)")
+    p.add_argument("--n-seeds", type=int, default=500, help="seed windows (paper: 500)")
+    p.add_argument("--mode", default="auto", choices=("auto", "stateful", "window"))
+    p.add_argument("--batch-size", type=int, default=32)
+    p.set_defaults(func=cmd_evaluate)
+
+    p = add("generate", "Continue a BVH seed with a trained run; write BVH, GIF or NPZ.")
+    p.add_argument("run", metavar="RUN_DIR")
+    p.add_argument("--seed", required=True, metavar="FILE.bvh", help="BVH file the seed window comes from")
+    p.add_argument("--start", type=int, default=0, help="first frame of the seed window")
+    p.add_argument("--frames", type=int, default=400, help="frames to generate")
+    p.add_argument("--out", required=True, help="output file: .bvh, .gif or .npz")
+    p.add_argument("--mode", default="auto", choices=("auto", "stateful", "window"))
+    p.add_argument("--no-seed", dest="include_seed", action="store_false",
+                   help="write only the generated frames (default: seed, then generated)")
+    p.set_defaults(func=cmd_generate)
+
+    p = add("demo", "The embedded default: synthetic data, five small models, Table 1, figures, GIF, BVH.")
+    p.add_argument("--out", default="demo_out", help="output directory (default demo_out)")
+    p.add_argument("--minutes", type=float, default=5.0, help="training time for all models together")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def _known_errors() -> tuple[type[BaseException], ...]:
+    from motionzoo.bvh import BVHError
+    from motionzoo.models.registry import ConfigError
+    from motionzoo.training import RunError
+
+    return (CLIError, BVHError, ConfigError, RunError, ValueError, OSError)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``motionzoo`` console script; returns the exit status."""
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    # KEY=VALUE overrides may stand anywhere after `train MODEL`, also after options.
+    if getattr(args, "command", None) == "train":
+        args.overrides += [e for e in extra if "=" in e and not e.startswith("-")]
+        extra = [e for e in extra if not ("=" in e and not e.startswith("-"))]
+    if extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("\nmotionzoo: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as error:  # noqa: BLE001 - one clear line, never a traceback
+        if os.environ.get("MOTIONZOO_DEBUG"):
+            raise
+        if not isinstance(error, _known_errors()):
+            message = f"{type(error).__name__}: {error}"
+        else:
+            message = str(error) or type(error).__name__
+        first = message.strip().splitlines()[0] if message.strip() else type(error).__name__
+        print(f"motionzoo {args.command}: error: {textwrap.shorten(first, 600)}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,109 @@
+"""The embedded default (``motionzoo demo``): the paper's whole loop on synthetic data, on a CPU.
+
+Makes synthetic 64-joint BVH data, trains CPU-sized LSTM1/2/3 and three variants for a fixed time
+budget, evaluates 400-frame generations against the real continuation (Table 1), and writes the
+three figures, a GIF and a generated BVH file.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+#: (run name, zoo entry, overrides): small versions of the paper's models and three variants.
+DEMO_MODELS = (
+    ("lstm1_small", "lstm1_small", {}),
+    ("lstm2_small", "lstm2_small", {}),
+    ("lstm3_small", "lstm3_small", {}),
+    ("lstm3_residual_small", "lstm3_residual", {"units": 256}),
+    ("gru3_small", "gru3", {"units": 256}),
+    ("zero_velocity", "zero_velocity", {}),
+)
+
+
+def run_demo(out: str | Path = "demo_out", *, minutes: float = 5.0, seed: int = 0,
+             n_files: int = 12, n_frames: int = 2400, eval_frames: int = 400,
+             eval_seeds: int = 32, models=DEMO_MODELS, verbose: int = 1) -> dict[str, Path]:
+    """Run the demo and return the paths it wrote.
+
+    Args:
+        out: output directory.
+        minutes: training time shared by all trainable models.
+        seed: data and split seed.
+        n_files, n_frames: size of the synthetic data (120 fps).
+        eval_frames: frames generated per test seed (the paper: 400).
+        eval_seeds: test seeds evaluated.
+        models: (run name, zoo entry, overrides) triples.
+        verbose: 1 prints progress and Keras' progress bars, 0 is quiet.
+
+    Example:
+        >>> from motionzoo.demo import run_demo
+        >>> paths = run_demo("demo_out", minutes=3)                # doctest: +SKIP
+        >>> paths["table"]                                          # doctest: +SKIP
+        PosixPath('demo_out/evaluation/table.md')
+    """
+    from motionzoo import plots
+    from motionzoo.cli import write_generated
+    from motionzoo.datasets import make_synthetic
+    from motionzoo.evaluation import evaluate_models
+    from motionzoo.synthesis import generate
+    from motionzoo.training import make_splits, train_run
+
+    def say(message: str) -> None:
+        if verbose:
+            print(f"[demo] {message}", flush=True)
+
+    started = time.perf_counter()
+    out = Path(out)
+    data_dir = out / "data"
+    say(f"writing {n_files} synthetic 64-joint BVH files of {n_frames} frames to {data_dir}")
+    paths = sorted(data_dir.glob("*.bvh")) if data_dir.is_dir() else []
+    if len(paths) != n_files:
+        paths = make_synthetic(data_dir, n_files=n_files, n_frames=n_frames, seed=seed)
+    source = [str(p) for p in paths]
+
+    trainable = [m for m in models if m[1] != "zero_velocity"]
+    budget = minutes * 60.0 / max(len(trainable), 1)
+    runs = {}
+    for run_name, entry, overrides in models:
+        say(f"training {run_name} ({entry}{', ' + str(overrides) if overrides else ''}) "
+            f"for up to {budget:.0f} s")
+        runs[run_name] = train_run(entry, out / "runs" / run_name, data=source, epochs=1000,
+                                   patience=5, overrides=overrides, seed=seed, time_budget=budget,
+                                   quality_frames=60, quality_seeds=4, verbose=verbose and 2)
+
+    first = next(iter(runs.values()))
+    _, _, test = make_splits(first.config, source, seed=seed)
+    say(f"evaluating {len(runs)} models on up to {eval_seeds} test seeds x {eval_frames} frames")
+    report = evaluate_models({name: (run.model, run.normalizer) for name, run in runs.items()},
+                             test, n_frames=eval_frames, n_seeds=eval_seeds, mode="auto",
+                             verbose=0)
+    eval_dir = out / "evaluation"
+    report.save(eval_dir)
+    written = {"table": eval_dir / "table.md", "csv": eval_dir / "table.csv"}
+    written["fig1"] = eval_dir / "fig1_ijv_per_frame.png"
+    written["fig2"] = eval_dir / "fig2_ijv_per_joint.png"
+    written["fig3"] = eval_dir / "fig3_ijv_vs_energy.png"
+    plots.plot_ijv_per_frame(report, path=written["fig1"])
+    plots.plot_ijv_per_joint(report, test.joint_names, path=written["fig2"])
+    plots.plot_ijv_vs_energy(report, path=written["fig3"])
+
+    best = runs.get("lstm3_small", first)
+    seeds, _ = test.seeds(1, eval_frames)
+    generated = generate(best.model, seeds, eval_frames, mode="auto", normalizer=best.normalizer,
+                         verbose=0)[0]
+    import numpy as np
+
+    motion = np.concatenate([seeds[0], generated])
+    written["gif"] = write_generated(out / f"{best.name}_generated.gif", motion,
+                                     seed_frames=len(seeds[0]), skeleton=best.skeleton, fps=test.fps)
+    written["bvh"] = write_generated(out / f"{best.name}_generated.bvh", motion,
+                                     seed_frames=len(seeds[0]), skeleton=best.skeleton, fps=test.fps)
+    if verbose:
+        print()
+        print(report.to_markdown())
+        print()
+        for key, path in written.items():
+            print(f"  {key:>5}: {path}")
+        print(f"  runs : {out / 'runs'}")
+        print(f"[demo] done in {time.perf_counter() - started:.0f} s")
+    return written
