@@ -54,6 +54,13 @@ def _gate_name(fn) -> str | None:
     return None
 
 
+def _resolve_activation(value):
+    """Name, callable, or the dict ``get_config`` wrote (on load) -> activation function."""
+    if isinstance(value, dict):
+        return keras.activations.get(value)
+    return get_activation(value)
+
+
 def _check_fast_path(value: str, layer: str) -> str:
     if value not in FAST_PATHS:
         raise ValueError(f"{layer}: fast_path must be one of {FAST_PATHS}, got {value!r}")
@@ -160,7 +167,7 @@ class MotionLSTM(_FastRNNMixin, keras.layers.LSTM):
 
     def __init__(self, units, recurrent_activation="hard_sigmoid_keras2", fast_path="auto", **kwargs):
         self.fast_path = _check_fast_path(fast_path, "MotionLSTM")
-        super().__init__(units, recurrent_activation=get_activation(recurrent_activation), **kwargs)
+        super().__init__(units, recurrent_activation=_resolve_activation(recurrent_activation), **kwargs)
 
     def inner_loop(self, sequences, initial_state, mask, training=False):
         if isinstance(mask, (list, tuple)):
@@ -231,7 +238,7 @@ class MotionGRU(_FastRNNMixin, keras.layers.GRU):
 
     def __init__(self, units, recurrent_activation="hard_sigmoid_keras2", fast_path="auto", **kwargs):
         self.fast_path = _check_fast_path(fast_path, "MotionGRU")
-        super().__init__(units, recurrent_activation=get_activation(recurrent_activation), **kwargs)
+        super().__init__(units, recurrent_activation=_resolve_activation(recurrent_activation), **kwargs)
 
     def inner_loop(self, sequences, initial_state, mask, training=False):
         if isinstance(mask, (list, tuple)):

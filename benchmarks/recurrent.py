@@ -1,0 +1,223 @@
+"""Training-step speed and memory of the zoo's recurrent stack against its baselines.
+
+Compares one training step (forward, MSE on the last-step Dense(F) output, backward,
+RMSprop update) of
+
+- (z) the zoo-style stack: MotionLSTM layers (hard_sigmoid_keras2) + Dense, keras.Model,
+  driven by ``model.train_on_batch``;
+- (a) the same model with stock ``keras.layers.LSTM`` and the same activation;
+- (b) ``torch.nn.LSTM`` of the same size (oneDNN, sigmoid gates) + ``torch.nn.Linear``,
+  a plain torch step with ``torch.optim.RMSprop``.
+
+Timings are interleaved (z, a, b, z, a, b, ...) after a warm-up step each, medians quoted.
+Peak memory: each variant runs in its own fresh subprocess that builds the model, runs a
+warm-up step, then reads ``ru_maxrss`` before and after ``--mem-steps`` more steps; the
+quoted figure is ``maxrss_after - rss_before_first_step``, i.e. the peak resident memory
+a training step needs on top of the model, its optimizer state and the batch (torch's CPU
+allocator returns large blocks to the OS, so resident set = live tensors + slack; tracemalloc
+would not see torch's allocations).
+The matmul peak is measured in the same run (median of large float32 ``mm``), and the
+step's FLOPs are counted as 3 x forward matmul FLOPs = 3 * 2*T*B*(F_in+U)*4U per layer
+(forward: input projection + recurrent product; backward: dX/dH and dW/dU, twice that)
+plus the Dense layer.
+
+Usage:
+    python benchmarks/recurrent.py                    # CPU size then paper size
+    python benchmarks/recurrent.py --sizes cpu --reps 5
+    python benchmarks/recurrent.py --sizes custom --layers 1 --units 64 --time 20 --batch 8
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+SIZES = {
+    "cpu": dict(layers=2, units=512, time=200, batch=32, features=192),
+    "paper": dict(layers=3, units=1000, time=200, batch=32, features=192),
+}
+
+
+def step_flops(layers, units, time, batch, features):
+    total, f_in = 0, features
+    for _ in range(layers):
+        total += 3 * 2 * time * batch * (f_in + units) * 4 * units
+        f_in = units
+    return total + 3 * 2 * batch * units * features
+
+
+def make_variant(kind, layers, units, time, batch, features):
+    """Build one variant; returns a zero-argument training-step callable."""
+    import numpy as np
+    import torch
+
+    rng = np.random.default_rng(0)
+    x_np = rng.normal(size=(batch, time, features)).astype("float32")
+    y_np = rng.normal(size=(batch, features)).astype("float32")
+    if kind == "b":
+        lstm = torch.nn.LSTM(features, units, num_layers=layers, batch_first=True)
+        head = torch.nn.Linear(units, features)
+        params = list(lstm.parameters()) + list(head.parameters())
+        opt = torch.optim.RMSprop(params, lr=1e-3)
+        x, y = torch.from_numpy(x_np), torch.from_numpy(y_np)
+
+        def step():
+            opt.zero_grad(set_to_none=True)
+            out, _ = lstm(x)
+            loss = torch.nn.functional.mse_loss(head(out[:, -1]), y)
+            loss.backward()
+            opt.step()
+            return loss.item()
+
+        return step
+
+    import keras
+
+    from motionzoo.models.activations import hard_sigmoid_keras2
+    from motionzoo.models.layers import MotionLSTM
+
+    inputs = keras.Input((time, features))
+    h = inputs
+    for i in range(layers):
+        kw = dict(return_sequences=i < layers - 1, kernel_initializer="orthogonal",
+                  recurrent_initializer="glorot_normal", unit_forget_bias=False)
+        if kind == "z":
+            h = MotionLSTM(units, **kw)(h)
+        else:
+            h = keras.layers.LSTM(units, recurrent_activation=hard_sigmoid_keras2, **kw)(h)
+    model = keras.Model(inputs, keras.layers.Dense(features)(h))
+    model.compile(optimizer=keras.optimizers.RMSprop(1e-3), loss="mse")
+
+    def step():
+        return float(model.train_on_batch(x_np, y_np))
+
+    return step
+
+
+def measure_matmul_peak(n=2048, reps=5):
+    import torch
+
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    torch.mm(a, b)
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        torch.mm(a, b)
+        times.append(time.perf_counter() - t0)
+    return 2 * n**3 / statistics.median(times) / 1e9
+
+
+def memory_child(kind, size, mem_steps):
+    """Run in a fresh process: peak RSS growth of training steps (bytes)."""
+    import motionzoo  # noqa: F401  (torch backend, flush denormals)
+
+    step = make_variant(kind, **size)
+    step()  # warm-up: optimizer state and any lazily built pieces exist now
+    import gc
+
+    gc.collect()
+    rss_before = _current_rss()
+    base_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    for _ in range(mem_steps):
+        step()
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return dict(step_peak=peak - rss_before, warmup_peak=base_peak, rss_before=rss_before)
+
+
+def _current_rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize()
+
+
+def run_memory(kind, size, mem_steps):
+    cmd = [sys.executable, __file__, "--_memory-child", kind, "--_size", json.dumps(size),
+           "--mem-steps", str(mem_steps)]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput):
+    import motionzoo  # noqa: F401
+
+    print(f"\n== {name}: {size['layers']} layers x {size['units']} units, T={size['time']}, "
+          f"B={size['batch']}, F={size['features']} ==", flush=True)
+    peak = measure_matmul_peak()
+    kinds = ["z", "b"] + ([] if skip_a else ["a"])
+    steps = {k: make_variant(k, **size) for k in kinds}
+    for k in kinds:
+        steps[k]()  # warm-up
+    times = {k: [] for k in kinds}
+    for r in range(reps):
+        for k in kinds:
+            if k == "a" and r >= stock_reps:
+                continue  # the stock layer is ~6x slower: fewer reps keep the run short
+            t0 = time.perf_counter()
+            steps[k]()
+            times[k].append(time.perf_counter() - t0)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    flops = step_flops(**size)
+    print(f"matmul peak (2048^2 float32 mm, same run): {peak:.0f} GFLOP/s")
+    print(f"step FLOPs (matmuls): {flops / 1e9:.0f} GFLOP")
+    label = {"z": "zoo MotionLSTM", "a": "stock keras LSTM (hard_sigmoid_keras2)", "b": "torch.nn.LSTM"}
+    for k in kinds:
+        gf = flops / med[k] / 1e9
+        print(f"  ({k}) {label[k]:40s} median {med[k]:7.3f} s/step over {len(times[k])} reps "
+              f"({gf:5.0f} GFLOP/s, {100 * gf / peak:4.1f}% of peak)")
+    if "a" in med:
+        print(f"  speed-up z vs a: {med['a'] / med['z']:.2f}x   (target >= 5x)")
+    print(f"  speed z relative to b: {med['b'] / med['z']:.2f}x   (target >= 0.9x)")
+    del steps
+    mem = {k: run_memory(k, size, mem_steps) for k in ("z", "b")}
+    for k in ("z", "b"):
+        print(f"  peak memory of a training step ({k}): {mem[k]['step_peak'] / 2**20:7.0f} MiB "
+              f"(process peak {mem[k]['warmup_peak'] / 2**20:.0f} MiB)")
+    print(f"  memory z / b: {mem['z']['step_peak'] / mem['b']['step_peak']:.2f}   (target <= 1)")
+    if throughput:
+        print("  training throughput (zoo MotionLSTM stack, samples/s):")
+        for n_layers in (1, 2, 3):
+            s = dict(size, layers=n_layers)
+            st = make_variant("z", **s)
+            st()
+            ts = []
+            for _ in range(max(2, reps // 2)):
+                t0 = time.perf_counter()
+                st()
+                ts.append(time.perf_counter() - t0)
+            print(f"    LSTM{n_layers}: {s['batch'] / statistics.median(ts):6.1f} samples/s "
+                  f"({statistics.median(ts):.2f} s/step)", flush=True)
+            del st
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sizes", nargs="+", default=["cpu", "paper"], choices=["cpu", "paper", "custom"])
+    p.add_argument("--layers", type=int, default=1)
+    p.add_argument("--units", type=int, default=64)
+    p.add_argument("--time", type=int, default=20)
+    p.add_argument("--batch", type=int, default=8)
+    p.add_argument("--features", type=int, default=192)
+    p.add_argument("--reps", type=int, default=None, help="timed reps (default 5 CPU size, 3 paper)")
+    p.add_argument("--stock-reps", type=int, default=2, help="timed reps of (a), the slow stock layer")
+    p.add_argument("--mem-steps", type=int, default=1)
+    p.add_argument("--skip-stock", action="store_true", help="skip (a), stock keras.layers.LSTM")
+    p.add_argument("--no-throughput", action="store_true")
+    p.add_argument("--_memory-child", dest="memory_child", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--_size", dest="size_json", default=None, help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.memory_child:
+        print(json.dumps(memory_child(args.memory_child, json.loads(args.size_json), args.mem_steps)))
+        return
+    for name in args.sizes:
+        size = SIZES.get(name) or dict(layers=args.layers, units=args.units, time=args.time,
+                                        batch=args.batch, features=args.features)
+        reps = args.reps or (3 if name == "paper" else 5)
+        bench(name, size, reps, min(reps, args.stock_reps), args.mem_steps, args.skip_stock,
+              throughput=not args.no_throughput and name == "paper")
+
+
+if __name__ == "__main__":
+    main()
