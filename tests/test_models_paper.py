@@ -16,7 +16,10 @@ from motionzoo.models.activations import hard_sigmoid_keras2
     ("lstm3", 20_972_192),  # the paper's count for 64 joints
 ])
 def test_paper_parameter_counts_for_64_joints(name, expected):
-    model = motionzoo.build(name, input_dim=192, compile=False)  # build only, never train
+    # Build only, never train. Zero initialisers: the count is the architecture's, and
+    # Orthogonal's QR at 1000 units costs seconds (the initialisers are tested below).
+    model = motionzoo.build(name, input_dim=192, compile=False, kernel_initializer="zeros",
+                            recurrent_initializer="zeros")
     assert model.count_params() == expected
     layers = model.recurrent_layers
     assert [l.units for l in layers] == [1000] * int(name[-1])
