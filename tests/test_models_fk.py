@@ -133,3 +133,29 @@ def test_lstm3_fk_needs_a_matching_skeleton():
         build("lstm3_fk", input_dim=3 * J, units=4)
     with pytest.raises(ConfigError, match="does not match the skeleton's 8 joints"):
         build("lstm3_fk", input_dim=12, skeleton=StandInSkeleton(), units=4)
+
+
+def test_lstm3_fk_on_real_cmu_data_matches_the_skeletons_bones(bvh_dir, tmp_path):
+    """Real Skeleton + MotionSequence: offsets and data are in the same units and layout."""
+    from motionzoo.data import MotionSequence
+
+    files = sorted((bvh_dir / "cmu_bvh11").glob("*.bvh"))
+    assert files, f"no CMU files under {bvh_dir / 'cmu_bvh11'}"
+    ds = MotionSequence(str(files[0]), window=20, step=200, batch_size=4, cache_dir=False,
+                        shuffle=False)
+    keras.utils.set_random_seed(5)
+    model = build("lstm3_fk", dataset=ds, units=8)
+    assert model.input_dim == ds.n_features == 3 * ds.skeleton.n_joints
+    X, y = ds[0]
+    history = model.fit(X, y, epochs=2, verbose=0)
+    assert np.isfinite(history.history["loss"]).all()
+    pred = keras.ops.convert_to_numpy(model(X)).astype("float64")
+    raw = ds.normalizer.inverse_transform(pred).reshape(len(X), -1, 3)
+    parents = np.asarray(ds.skeleton.parents)
+    bones = np.linalg.norm(raw[:, 1:] - raw[:, parents[1:]], axis=-1)
+    np.testing.assert_allclose(bones, np.broadcast_to(ds.skeleton.bone_lengths()[1:], bones.shape),
+                               atol=1e-3)
+    model.save(tmp_path / "fk_cmu.keras")
+    loaded = keras.saving.load_model(tmp_path / "fk_cmu.keras")
+    assert loaded.head_layers[-1].names == list(ds.skeleton.names)
+    np.testing.assert_array_equal(keras.ops.convert_to_numpy(loaded(X)), pred.astype("float32"))
