@@ -207,3 +207,15 @@ def test_motion_validates_its_arguments():
         Skeleton(["a", "a"], [-1, 0], np.zeros((2, 3)), [(), ()])
     with pytest.raises(ValueError, match="parents must precede"):
         Skeleton(["a", "b"], [1, -1], np.zeros((2, 3)), [(), ()])
+
+
+def test_reading_works_without_the_ik_module():
+    import subprocess
+    import sys
+    code = ("import sys; sys.modules['motionzoo.bvh.ik'] = None\n"
+            "import motionzoo.bvh as b\n"
+            "assert b.read_bvh and b.Skeleton\n"
+            "try:\n    b.positions_to_bvh\nexcept ImportError:\n    print('lazy')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "lazy"

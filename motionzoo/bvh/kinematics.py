@@ -192,46 +192,66 @@ def forward_kinematics(
 
 
 def _fk_plan(parents, rot_index, rot_perm, pos_index, site_joints) -> dict:
-    """Index arrays for `_fk_chunk`, computed once per call (cheap: a loop over joints)."""
+    """Index arrays for `_fk_chunk`, computed once per call (cheap: a loop over joints).
+
+    Joints are regrouped by depth so that each level's rows in the work arrays form one
+    contiguous slice: reads and writes of a level are views, not gathers.
+    """
     n_joints = parents.shape[0]
     has_child = np.zeros(n_joints, dtype=bool)
     has_child[parents[parents >= 0]] = True
     has_child[site_joints] = True
-    rot_joints = np.flatnonzero(has_child)  # leaves' rotations move nothing we output
-    row = np.full(n_joints, -1, dtype=np.intp)
-    row[rot_joints] = np.arange(rot_joints.size)
     depth = np.zeros(n_joints, dtype=np.intp)
     for j in range(n_joints):
         if parents[j] >= 0:
             depth[j] = depth[parents[j]] + 1
+    order = np.argsort(depth, kind="stable")  # joints by (depth, file order)
+    prow = np.empty(n_joints, dtype=np.intp)
+    prow[order] = np.arange(n_joints)
+    rot_joints = order[has_child[order]]  # leaves' rotations move nothing we output
+    row = np.full(n_joints, -1, dtype=np.intp)
+    row[rot_joints] = np.arange(rot_joints.size)
     levels = []
+    p0 = r0 = 0
     for d in range(int(depth.max()) + 1 if n_joints else 0):
-        joints = np.flatnonzero(depth == d)
-        rj = joints[has_child[joints]]
+        joints = order[depth[order] == d]
+        n_rot = int(has_child[joints].sum())
         pj = parents[joints]
-        lev = {
-            "joints": joints,
-            "parent_joints": np.maximum(pj, 0),
-            "parent_rows": row[np.maximum(pj, 0)],
-            "is_root": pj < 0,
-            "rot_rows": row[rj],
-            "rot_parent_rows": row[np.maximum(parents[rj], 0)],
-            "rot_is_root": parents[rj] < 0,
-        }
-        # position channels of this level: (local joint position, axis, channel column)
+        lev = {"p": slice(p0, p0 + joints.size), "r": slice(r0, r0 + n_rot),
+               "joints": joints, "root": bool(d == 0)}
+        if d > 0:
+            lev["pp"] = _rows_or_slice(prow[pj])
+            lev["wp"] = _rows_or_slice(row[pj])
+            lev["wp_rot"] = _rows_or_slice(row[parents[joints[has_child[joints]]]])
         li, ax = np.nonzero(pos_index[joints] >= 0)
         lev["pos_local"], lev["pos_axis"] = li, ax
         lev["pos_col"] = pos_index[joints][li, ax]
         levels.append(lev)
-    # rotation-order groups (most skeletons use one or two orders)
+        p0 += joints.size
+        r0 += n_rot
     groups = []
     perms = rot_perm[rot_joints]
-    for perm in {tuple(p) for p in perms.tolist()}:
+    for perm in sorted({tuple(p) for p in perms.tolist()}):
         rows = np.flatnonzero((perms == np.array(perm)).all(axis=1))
         groups.append((perm, _parity(perm), rows))
-    return {"n_rot": rot_joints.size, "rot_joints": rot_joints, "rot_index": rot_index[rot_joints],
-            "levels": levels, "groups": groups, "row": row, "site_joints": site_joints,
-            "needs_zero": bool((rot_index[rot_joints] < 0).any())}
+    return {"n_rot": rot_joints.size, "rot_index": rot_index[rot_joints], "levels": levels,
+            "groups": groups, "prow": prow, "row": row, "order": order,
+            "site_joints": site_joints, "needs_zero": bool((rot_index[rot_joints] < 0).any())}
+
+
+def _rows_or_slice(rows: np.ndarray):
+    """A slice when ``rows`` is one repeated row or a contiguous run (a view, no copy)."""
+    if rows.size and np.all(rows == rows[0]):
+        return slice(int(rows[0]), int(rows[0]) + 1)
+    if rows.size and np.array_equal(rows, np.arange(rows[0], rows[0] + rows.size)):
+        return slice(int(rows[0]), int(rows[0]) + rows.size)
+    return rows
+
+
+def _matvec_add(Wp: np.ndarray, t: np.ndarray, out: np.ndarray) -> None:
+    """out += Wp @ t for stacks Wp (m, 3, 3, n) and t (m, 3, n or 1)."""
+    for k in range(3):
+        out += Wp[:, :, k] * t[:, None, k]
 
 
 def _fk_chunk(plan, offsets, channels, add_positions, site_offsets, out) -> None:
@@ -262,47 +282,40 @@ def _fk_chunk(plan, offsets, channels, add_positions, site_offsets, out) -> None
                     else:
                         L[rows, perm[m], perm[k]] = e[m][k]
     W = np.empty_like(L)  # world rotations, same rows
-    P = np.empty((offsets.shape[0], 3, n))  # world positions, (J, 3, n)
+    P = np.empty((offsets.shape[0], 3, n))  # world positions, rows in depth order
     for lev in plan["levels"]:
         joints = lev["joints"]
-        # local translations: OFFSET, with position channels replacing or adding
-        T = np.repeat(offsets[joints][:, :, None], n, axis=2)
-        if lev["pos_col"].size:
+        off = offsets[joints][:, :, None]  # (m, 3, 1)
+        if lev["pos_col"].size:  # position channels: per-frame local translations
+            T = np.repeat(off, n, axis=2)
             vals = chT[lev["pos_col"]]
             if add_positions:
                 T[lev["pos_local"], lev["pos_axis"]] += vals
             else:
                 T[lev["pos_local"], lev["pos_axis"]] = vals
-        if lev["is_root"].all():
-            P[joints] = T
         else:
-            Wp = W[lev["parent_rows"]]  # (m, 3, 3, n)
-            pos = P[lev["parent_joints"]]
-            pos += Wp[:, :, 0] * T[:, None, 0] + Wp[:, :, 1] * T[:, None, 1] \
-                + Wp[:, :, 2] * T[:, None, 2]
-            roots = lev["is_root"]
-            if roots.any():
-                pos[roots] = T[roots]
-            P[joints] = pos
-        rr = lev["rot_rows"]
-        if rr.size:
-            if lev["rot_is_root"].all():
-                W[rr] = L[rr]
-            else:
-                A = W[lev["rot_parent_rows"]]
-                B = L[rr]
-                Wl = A[:, :, 0, None] * B[:, None, 0] + A[:, :, 1, None] * B[:, None, 1] \
-                    + A[:, :, 2, None] * B[:, None, 2]
-                rroots = lev["rot_is_root"]
-                if rroots.any():
-                    Wl[rroots] = B[rroots]
-                W[rr] = Wl
+            T = off
+        Pl = P[lev["p"]]
+        rs = lev["r"]
+        if lev["root"]:
+            Pl[...] = T
+            W[rs] = L[rs]
+            continue
+        Pl[...] = P[lev["pp"]]
+        _matvec_add(W[lev["wp"]], T, Pl)
+        if rs.stop > rs.start:
+            A = W[lev["wp_rot"]]
+            B = L[rs]
+            Wl = W[rs]
+            np.multiply(A[:, :, 0, None], B[:, None, 0], out=Wl)
+            tmp = A[:, :, 1, None] * B[:, None, 1]
+            Wl += tmp
+            np.multiply(A[:, :, 2, None], B[:, None, 2], out=tmp)
+            Wl += tmp
     n_joints = offsets.shape[0]
-    out[:, :n_joints] = P.transpose(2, 0, 1)
+    out[:, :n_joints] = P[plan["prow"]].transpose(2, 0, 1)
     sites = plan["site_joints"]
     if sites.size:
-        Ws = W[plan["row"][sites]]
-        so = site_offsets[:, :, None]
-        ps = P[sites] + Ws[:, :, 0] * so[:, None, 0] + Ws[:, :, 1] * so[:, None, 1] \
-            + Ws[:, :, 2] * so[:, None, 2]
+        ps = P[plan["prow"][sites]]
+        _matvec_add(W[plan["row"][sites]], site_offsets[:, :, None], ps)
         out[:, n_joints:] = ps.transpose(2, 0, 1)
