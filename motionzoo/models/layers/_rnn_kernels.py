@@ -75,6 +75,7 @@ class LSTMSequence(torch.autograd.Function):
         else:
             torch.mm(x2, kernel, out=G.view(T * B, 4 * U))
         C = torch.empty(T, B, U, **opts)
+        TC = torch.empty(T, B, U, **opts)  # tanh(c), kept: backward would otherwise redo it
         H = torch.empty(T, B, U, **opts)
         h, c = h0, c0
         for t in range(T):
@@ -86,14 +87,14 @@ class LSTMSequence(torch.autograd.Function):
             ct, ht = C[t], H[t]
             torch.mul(g[:, U : 2 * U], c, out=ct)  # f * c_prev
             ct.addcmul_(g[:, :U], g[:, 2 * U : 3 * U])  # + i * tanh(z_c)
-            torch.tanh(ct, out=ht)
-            ht.mul_(g[:, 3 * U :])  # o * tanh(c)
+            torch.tanh(ct, out=TC[t])
+            torch.mul(g[:, 3 * U :], TC[t], out=ht)  # o * tanh(c)
             h, c = ht, ct
         ctx.gate = gate
         ctx.has_bias = bias is not None
         ctx.consumed = False
         ctx.set_materialize_grads(False)
-        ctx.save_for_backward(x, h0, c0, kernel, recurrent_kernel, G, C, H)
+        ctx.save_for_backward(x, h0, c0, kernel, recurrent_kernel, G, C, TC, H)
         return H, H[-1].clone(), C[-1].clone()
 
     @staticmethod
@@ -102,7 +103,7 @@ class LSTMSequence(torch.autograd.Function):
         if ctx.consumed:
             raise _consumed_error()
         ctx.consumed = True
-        x, h0, c0, kernel, recurrent_kernel, G, C, H = ctx.saved_tensors
+        x, h0, c0, kernel, recurrent_kernel, G, C, TC, H = ctx.saved_tensors
         gate = ctx.gate
         T, B, F = x.shape
         U = recurrent_kernel.shape[0]
@@ -115,7 +116,7 @@ class LSTMSequence(torch.autograd.Function):
             g = G[t]
             i, f, cc, o = g[:, :U], g[:, U : 2 * U], g[:, 2 * U : 3 * U], g[:, 3 * U :]
             c_prev = C[t - 1] if t > 0 else c0
-            tc = torch.tanh(C[t])
+            tc = TC[t]
             # dc_t = dc_next + dh * o * (1 - tanh(c)^2)
             dc.addcmul_(dh * o, 1.0 - tc * tc)
             dz_o = (dh * tc).mul_(_gate_grad(o, gate))
