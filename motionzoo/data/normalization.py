@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 _FORMAT = "motionzoo.Normalizer/1"
+_BLOCK = 2048
 
 
 class Normalizer:
@@ -78,32 +79,43 @@ class Normalizer:
         X2 = X.reshape(-1, X.shape[-1])
         if sample_weight is None:
             w = None
-            n = float(X2.shape[0])
         else:
             w = np.asarray(sample_weight, dtype=np.float64).reshape(-1)
             if w.shape[0] != X2.shape[0]:
                 raise ValueError(f"sample_weight has {w.shape[0]} entries; X has {X2.shape[0]} samples")
-            n = float(w.sum())
+            if (w < 0).any():
+                raise ValueError("sample_weight must be >= 0")
+        # blocks small enough for the float64 temporaries to stay in cache
+        for b in range(0, X2.shape[0], _BLOCK):
+            self._update(X2[b:b + _BLOCK], None if w is None else w[b:b + _BLOCK])
+        if self._fitted_any():
+            self._finalise(X.shape[-1])
+        return self
+
+    def _update(self, Xb: np.ndarray, w: np.ndarray | None) -> None:
+        n = float(Xb.shape[0]) if w is None else float(w.sum())
         if n <= 0:
-            return self
-        Xd = X2.astype(np.float64, copy=False)  # accumulate in float64: frames can be far from 0
+            return
+        Xd = Xb.astype(np.float64)  # accumulate in float64: frames can be far from 0
         if w is None:
             mean = Xd.mean(axis=0)
-            m2 = np.square(Xd - mean).sum(axis=0)
+            Xd -= mean
+            m2 = np.einsum("ij,ij->j", Xd, Xd)
         else:
             mean = (w @ Xd) / n
-            m2 = w @ np.square(Xd - mean)
+            Xd -= mean
+            Xd *= Xd
+            m2 = w @ Xd
         if not self._fitted_any():
             self.n_samples_seen_, self._mean64, self._m2 = n, mean, m2
-        else:
-            n0, mean0, m20 = self.n_samples_seen_, self._mean64, self._m2
-            tot = n0 + n
-            delta = mean - mean0
-            self._mean64 = mean0 + delta * (n / tot)
-            self._m2 = m20 + m2 + delta ** 2 * (n0 * n / tot)
-            self.n_samples_seen_ = tot
-        self._finalise(X.shape[-1])
-        return self
+            return
+        # Chan et al.'s pairwise merge of (n, mean, M2)
+        n0, mean0, m20 = self.n_samples_seen_, self._mean64, self._m2
+        tot = n0 + n
+        delta = mean - mean0
+        self._mean64 = mean0 + delta * (n / tot)
+        self._m2 = m20 + m2 + delta ** 2 * (n0 * n / tot)
+        self.n_samples_seen_ = tot
 
     def _reset(self) -> None:
         for name in ("n_samples_seen_", "_mean64", "_m2", "mean_", "var_", "scale_", "n_features_in_"):

@@ -231,7 +231,9 @@ class MotionSequence(keras.utils.PyDataset):
                 for c in range(0, a.shape[0], _FIT_CHUNK_FRAMES):
                     wc = w[c:c + _FIT_CHUNK_FRAMES]
                     keep = wc > 0
-                    if keep.any():
+                    if keep.all():
+                        normalizer.partial_fit(a[c:c + _FIT_CHUNK_FRAMES], sample_weight=wc)
+                    elif keep.any():
                         normalizer.partial_fit(a[c:c + _FIT_CHUNK_FRAMES][keep], sample_weight=wc[keep])
         else:
             for c in range(0, self.n_windows, _FIT_CHUNK_WINDOWS):
