@@ -214,8 +214,8 @@ def test_reading_works_without_the_ik_module(monkeypatch, tmp_path):
 
     import motionzoo.bvh as bvh
     # simulate a missing/broken ik.py: positions_to_bvh must be resolved lazily
-    monkeypatch.setitem(sys.modules, "motionzoo.bvh.ik", None)
     monkeypatch.delattr(bvh, "positions_to_bvh", raising=False)
+    monkeypatch.setitem(sys.modules, "motionzoo.bvh.ik", None)
     with pytest.raises(ImportError):
         bvh.positions_to_bvh
     sk = Skeleton(["a"], [-1], [[0, 0, 0]], [("Xposition", "Yposition", "Zposition")])
