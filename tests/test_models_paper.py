@@ -1,4 +1,5 @@
-"""The paper-exact entries LSTM1/2/3: parameter counts, initialisers, activation, optimizer, loss."""
+"""The paper-exact entries LSTM1/2/3: parameter counts, initialisers, activation, optimizer,
+loss."""
 from __future__ import annotations
 
 import keras

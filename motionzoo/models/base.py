@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import keras
-from keras import ops
 
 OUTPUT_MODES = ("last", "sequence")
 

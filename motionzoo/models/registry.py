@@ -36,8 +36,20 @@ import yaml
 
 import motionzoo
 
+
+
+def _zoo_config_dir() -> Path:
+    """``zoo_configs/`` at the top of the repository (source tree, editable install), or the
+    copy inside the package that a wheel carries (``motionzoo/zoo_configs``)."""
+    package = Path(motionzoo.__file__).resolve().parent
+    for candidate in (package / "zoo_configs", package.parent / "zoo_configs"):
+        if candidate.is_dir():
+            return candidate.resolve()
+    return package.parent / "zoo_configs"
+
+
 #: Where the zoo's YAML files live: ``zoo_configs/`` at the top of the repository.
-ZOO_CONFIG_DIR = Path(motionzoo.__file__).resolve().parent.parent / "zoo_configs"
+ZOO_CONFIG_DIR = _zoo_config_dir()
 
 TOP_LEVEL_FIELDS = ("name", "builder", "description", "reference", "architecture",
                     "optimizer", "loss", "data")

@@ -55,7 +55,8 @@ def _as_list(values, name: str) -> list:
     try:
         return list(values)
     except TypeError as error:
-        raise ValueError(f"ForwardKinematics: `{name}` must be a sequence, got {values!r}") from error
+        raise ValueError(
+            f"ForwardKinematics: `{name}` must be a sequence, got {values!r}") from error
 
 
 @keras.saving.register_keras_serializable(package="motionzoo")
@@ -115,7 +116,8 @@ class ForwardKinematics(keras.layers.Layer):
         self.root = roots[0]
         self.output_scale = None if output_scale is None else [float(v) for v in output_scale]
         self.output_shift = None if output_shift is None else [float(v) for v in output_shift]
-        for field, value in (("output_scale", self.output_scale), ("output_shift", self.output_shift)):
+        for field, value in (("output_scale", self.output_scale),
+                             ("output_shift", self.output_shift)):
             if value is not None and len(value) != 3 * n:
                 raise ValueError(f"ForwardKinematics: `{field}` must have 3 * J = {3 * n} values, "
                                  f"got {len(value)}")
