@@ -48,7 +48,9 @@ class MotionQuality(keras.callbacks.Callback):
     ``"stateful"`` mode one pass over the seed windows plus ``n_frames`` single recurrent steps
     of a batch of ``n_seeds`` (with the defaults, 8 x 100: about as much as predicting 1-2
     batches of windows); in ``"window"`` mode ``n_frames`` full forward passes of the
-    window (T times more). ``every_n_epochs`` spreads it further.
+    window (T times more). ``every_n_epochs`` spreads it further. Measured with the defaults
+    on a paper-size LSTM3 (31 joints, 1000 units, 2-core CPU): about 0.6 of one training step
+    (batch 32, T=200), so well under 1% of an epoch of a few hundred steps.
 
     Epochs that are not scored (``every_n_epochs > 1``) repeat the last values, so CSVLogger
     has a value in every row; EarlyStopping then sees no improvement on those epochs, so give

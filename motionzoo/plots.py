@@ -293,6 +293,8 @@ def animate_skeleton(positions: np.ndarray, parents: Sequence[int], path: str | 
             ax.add_collection(coll)
             ax.set_xlim(mid[h] - half, mid[h] + half)
             ax.set_ylim(mid[v] - half, mid[v] + half)
+            if view == "top" and np.cross(np.eye(3)[h], np.eye(3)[v])[_AXES[up]] < 0:
+                ax.invert_yaxis()      # seen from above, not mirrored (y-up: z points down the screen)
             ax.set_aspect("equal")
             ax.set_xticks([]), ax.set_yticks([])
             artists.append(("2d", (h, v), coll))
