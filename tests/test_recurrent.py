@@ -189,11 +189,15 @@ def test_step_equals_sequence(cls):
     states = layer.get_initial_state(B)
     assert len(states) == (2 if cls is MotionLSTM else 1)
     n_weights = len(layer.weights)
-    with torch.no_grad():
-        for t in range(T):
-            h, states = layer.step(x[:, t], states)
-            assert _rel_err(seq[:, t], h.numpy()) < RTOL
+    for t in range(T):
+        h, states = layer.step(x[:, t], states)
+        assert not h.requires_grad  # generation records no graph through the steps
+        assert _rel_err(seq[:, t], h.numpy()) < RTOL
     assert len(layer.weights) == n_weights  # nothing rebuilt
+    xt = torch.tensor(x[:, 0], requires_grad=True)
+    h, _ = layer.step(xt, layer.get_initial_state(B))
+    (grad,) = torch.autograd.grad(h.sum(), xt)  # differentiable when asked for
+    assert grad.abs().max() > 0
 
 
 def test_step_builds_unbuilt_layer():

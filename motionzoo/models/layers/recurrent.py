@@ -137,6 +137,13 @@ class _FastRNNMixin:
         outputs = H.transpose(0, 1) if self.return_sequences else last.unsqueeze(1)
         return last, outputs, list(states)
 
+    @staticmethod
+    def _step_grad_enabled(x_t, states) -> bool:
+        # Generation chains hundreds of steps: recording a graph through them would keep
+        # every step's activations alive. Record only when a caller asks via requires_grad.
+        tensors = [x_t, *states]
+        return torch.is_grad_enabled() and any(getattr(t, "requires_grad", False) for t in tensors)
+
     def _ensure_built(self, x_t):
         if not self.built:
             self.build((None, None, int(x_t.shape[-1])))
@@ -200,13 +207,19 @@ class MotionLSTM(_FastRNNMixin, keras.layers.LSTM):
             states: ``[h, c]`` as returned by :meth:`get_initial_state` or a previous step.
 
         Returns:
-            ``(h_t, [h_t, c_t])``.
+            ``(h_t, [h_t, c_t])``. No autograd graph is recorded unless ``x_t`` or a state
+            requires grad (generation chains many steps).
         """
         self._ensure_built(x_t)
         cell = self.cell
         W, U = cell.kernel.value, cell.recurrent_kernel.value
         h, c = (_tensor(s, W.dtype) for s in states)
         x_t = _tensor(x_t, W.dtype)
+        with torch.set_grad_enabled(self._step_grad_enabled(x_t, (h, c))):
+            return self._lstm_step(x_t, h, c, W, U)
+
+    def _lstm_step(self, x_t, h, c, W, U):
+        cell = self.cell
         z = torch.mm(x_t, W) if not cell.use_bias else torch.addmm(cell.bias.value, x_t, W)
         z = torch.addmm(z, h, U)
         z_i, z_f, z_c, z_o = z.chunk(4, dim=1)
@@ -268,7 +281,8 @@ class MotionGRU(_FastRNNMixin, keras.layers.GRU):
         return list(state) if isinstance(state, (list, tuple)) else [state]
 
     def step(self, x_t, states):
-        """One GRU step for generation: ``(h_t, [h_t])``.
+        """One GRU step for generation: ``(h_t, [h_t])`` (no autograd graph unless an input
+        requires grad).
 
         Args:
             x_t: (B, F) input frame.
@@ -282,6 +296,11 @@ class MotionGRU(_FastRNNMixin, keras.layers.GRU):
         W, U = cell.kernel.value, cell.recurrent_kernel.value
         h = _tensor(states[0], W.dtype)
         x_t = _tensor(x_t, W.dtype)
+        with torch.set_grad_enabled(self._step_grad_enabled(x_t, (h,))):
+            return self._gru_step(x_t, h, W, U)
+
+    def _gru_step(self, x_t, h, W, U):
+        cell = self.cell
         if cell.use_bias:
             xp, hp = torch.addmm(cell.bias.value[0], x_t, W), torch.addmm(cell.bias.value[1], h, U)
         else:
