@@ -158,3 +158,16 @@ def test_bad_arguments_raise_clear_errors():
     assert ds.n_windows == 1 and len(ds.files) == 1
     with pytest.raises(ValueError, match="no file has"), pytest.warns(UserWarning):
         MotionSequence([np.ones((8, 6))], window=10)
+
+
+def test_window_root_normalizer_fits_the_relative_frames_and_subset_shares_positions():
+    arrs = _arrays()
+    raw = MotionSequence(arrs, window=10, step=5, batch_size=6, shuffle=False, normalize=False, root="window")
+    ds = MotionSequence(arrs, window=10, step=5, batch_size=6, shuffle=False, root="window")
+    frames = np.concatenate([raw[i][0].reshape(-1, 12) for i in range(len(raw))])
+    np.testing.assert_allclose(ds.normalizer.mean_, frames.mean(0), rtol=1e-6, atol=1e-5)
+    np.testing.assert_allclose(ds.normalizer.scale_, frames.std(0), rtol=1e-5)
+    f, s = ds.index
+    sub = ds.subset(f[3:9], s[3:9])
+    assert sub._store is ds._store and sub.normalizer is ds.normalizer and sub.n_windows == 6
+    np.testing.assert_array_equal(sub[0][0], np.concatenate([ds[0][0], ds[1][0]])[3:9])
