@@ -49,6 +49,11 @@ class CLIError(Exception):
 def _parse_value(text: str) -> Any:
     import yaml
 
+    for number in (int, float):  # YAML 1.1 reads "1e-4" as a string
+        try:
+            return number(text)
+        except ValueError:
+            pass
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError:
@@ -79,15 +84,19 @@ def _writable_dir(path: str | os.PathLike) -> Path:
 
 
 def _example_skeleton():
-    from motionzoo.data.synthetic import human_skeleton
+    from motionzoo.datasets import synthetic_skeleton
 
-    return human_skeleton()
+    return synthetic_skeleton()
 
 
 def _param_count(name: str) -> int:
-    from motionzoo.models import build
+    from motionzoo.models import build, get_config, valid_overrides
 
-    model = build(name, skeleton=_example_skeleton(), compile=False)
+    # Counting needs shapes only: zeros initialisers skip the costly orthogonal (QR) draws.
+    valid = set(valid_overrides(get_config(name)))
+    fast = {k: "zeros" for k in ("kernel_initializer", "recurrent_initializer",
+                                 "output_kernel_initializer") if k in valid}
+    model = build(name, skeleton=_example_skeleton(), compile=False, **fast)
     return int(model.count_params())
 
 

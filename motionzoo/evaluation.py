@@ -341,7 +341,8 @@ def evaluate_models(
     """Generate from the same seeds with every model and score them next to ground truth.
 
     Args:
-        models: name -> model (a ``keras.Model``; see :func:`motionzoo.synthesis.generate`).
+        models: name -> model (a ``keras.Model``; see :func:`motionzoo.synthesis.generate`), or
+            name -> ``(model, normalizer)`` for models trained with their own normaliser.
         test_data: a ``MotionSequence`` (seeds from ``test_data.seeds(n_seeds, n_frames)``,
             skeleton, normaliser and ``cm_per_unit`` from it) or a tuple
             ``(seed (N, T, 3J), truth (N, F>=n_frames, 3J), parents[, joint_names])`` in raw units.
@@ -374,9 +375,11 @@ def evaluate_models(
     data = resolve_data(test_data, n_seeds, n_frames, cm_per_unit=cm_per_unit, normalizer=normalizer)
     names = [str(n) for n in models] + [GROUND_TRUTH]
     scores = {}
-    for name, model in models.items():
+    for name, entry in models.items():
+        # (model, normalizer): a model trained with its own normaliser (e.g. one per run).
+        model, model_normalizer = entry if isinstance(entry, tuple) else (entry, data.normalizer)
         frames = generate(model, data.seed, n_frames, mode=mode, batch_size=batch_size,
-                          normalizer=data.normalizer, verbose=verbose)
+                          normalizer=model_normalizer, verbose=verbose)
         scores[str(name)] = score_motion(frames, data.seed, data.parents, data.cm_per_unit)
     scores[GROUND_TRUTH] = score_motion(data.truth, data.seed, data.parents, data.cm_per_unit)
     joints = metrics.bone_joints(data.parents)

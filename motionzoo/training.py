@@ -26,7 +26,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import keras
 import numpy as np
@@ -213,7 +213,8 @@ def train_run(model: str | os.PathLike | Mapping, out: str | os.PathLike, *, dat
               synthetic: bool = False, epochs: int = 100, patience: int = 5, resume: bool = False,
               overrides: Mapping[str, Any] | None = None, seed: int = 0, cm_per_unit: float = 1.0,
               quality_frames: int = 60, quality_seeds: int = 8, time_budget: float | None = None,
-              val: Any = None, test: Any = None, verbose: Any = "auto") -> Run:
+              val: Any = None, test: Any = None, callbacks: Sequence[Any] = (),
+              verbose: Any = "auto") -> Run:
     """Train a zoo entry into a run directory with the paper's training protocol.
 
     Early stopping on validation MSE with the best weights restored (the paper trains "until the
@@ -234,6 +235,7 @@ def train_run(model: str | os.PathLike | Mapping, out: str | os.PathLike, *, dat
         quality_frames, quality_seeds: size of the MotionQuality generation per epoch.
         time_budget: stop after this many seconds (checked after each batch).
         val, test: held-out sizes (see :func:`make_splits`).
+        callbacks: extra Keras callbacks, run after motionzoo's own.
         verbose: Keras' fit verbosity.
 
     Returns:
@@ -283,28 +285,30 @@ def train_run(model: str | os.PathLike | Mapping, out: str | os.PathLike, *, dat
         (directory / RUN_CONFIG).write_text(yaml.safe_dump({"config": config, "training": training},
                                                            sort_keys=False))
     has_weights = bool(net.trainable_weights)
-    callbacks: list[keras.callbacks.Callback] = []
+    fit_callbacks: list[keras.callbacks.Callback] = []
     if val_ds is not None and val_ds.n_windows and quality_seeds > 0:
         try:
-            callbacks.append(MotionQuality(val_ds, n_frames=quality_frames, n_seeds=quality_seeds))
+            fit_callbacks.append(MotionQuality(val_ds, n_frames=quality_frames, n_seeds=quality_seeds))
         except ValueError as error:  # validation files too short for the quality horizon
             print(f"motionzoo: MotionQuality disabled: {error}")
     monitor = "val_loss" if val_ds is not None and val_ds.n_windows else "loss"
     state = _RunState(directory, initial_epoch)
-    callbacks += [
+    fit_callbacks += [
         state,
         keras.callbacks.EarlyStopping(monitor=monitor, patience=patience, restore_best_weights=True),
-        _AtomicCheckpoint(directory, monitor=monitor),
+        _AtomicCheckpoint(directory, monitor=monitor, best=_best_so_far(directory / HISTORY, monitor)
+                          if resume else math.inf),
         keras.callbacks.CSVLogger(str(directory / HISTORY), append=resume),
     ]
     if time_budget is not None:
-        callbacks.append(_TimeBudget(time_budget))
+        fit_callbacks.append(_TimeBudget(time_budget))
+    fit_callbacks += list(callbacks)
     fit_verbose = verbose if verbose != "auto" else "auto"
     if not has_weights:
         epochs = initial_epoch + 1  # nothing to learn (zero_velocity); one epoch records the figures
     try:
         net.fit(train_ds, validation_data=val_ds if monitor == "val_loss" else None, epochs=epochs,
-                initial_epoch=initial_epoch, callbacks=callbacks, verbose=fit_verbose)
+                initial_epoch=initial_epoch, callbacks=fit_callbacks, verbose=fit_verbose)
     except KeyboardInterrupt:
         _save_model(net, directory / LAST_MODEL)
         _write_json(state_path, {"epochs_done": state.epochs_done, "completed": False})
@@ -328,6 +332,12 @@ def _write_skeleton(path: Path, skeleton: Any, fps: float) -> None:
 
     rest = np.zeros((1, skeleton.n_channels))
     write_bvh(path, Motion(skeleton, rest, 1.0 / float(fps or 120.0)))
+
+
+def _best_so_far(path: Path, monitor: str) -> float:
+    values = [row.get(monitor, math.nan) for row in _read_history(path)]
+    finite = [v for v in values if math.isfinite(v)]
+    return min(finite) if finite else math.inf
 
 
 def _read_history(path: Path) -> list[dict]:

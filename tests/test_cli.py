@@ -1,0 +1,152 @@
+"""The command line and run directories, end to end on tiny synthetic runs."""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import keras
+import numpy as np
+import pytest
+
+import motionzoo
+from motionzoo.cli import main, parse_overrides
+from motionzoo.training import load_run, train_run
+
+TINY = ["units=8", "window=30", "step=15"]
+
+
+@pytest.fixture(scope="module")
+def synthetic_paths(tmp_path_factory):
+    return [str(p) for p in motionzoo.datasets.make_synthetic(
+        tmp_path_factory.mktemp("synth"), n_files=4, n_frames=400, seed=1)]
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory, synthetic_paths):
+    out = tmp_path_factory.mktemp("run") / "lstm1"
+    rc = main(["train", "lstm1_small", "--data", *synthetic_paths, "--out", str(out),
+               "--epochs", "2", "--verbose", "0", *TINY])
+    assert rc == 0
+    return out
+
+
+def test_parse_overrides_reads_yaml_values():
+    assert parse_overrides(["units=256", "learning_rate=1e-4", "targets=next"]) == {
+        "units": 256, "learning_rate": 1e-4, "targets": "next"}
+
+
+def test_train_writes_a_complete_run_directory(trained_run):
+    for name in ("config.yaml", "model.keras", "last.keras", "normalizer.json", "skeleton.bvh",
+                 "history.csv", "state.json", "metrics.json"):
+        assert (trained_run / name).is_file(), name
+    with open(trained_run / "history.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 2
+    for key in ("loss", "val_loss", "val_ijv", "val_mid", "val_energy"):
+        assert np.isfinite(float(rows[-1][key])), key
+    assert json.loads((trained_run / "state.json").read_text()) == {"epochs_done": 2, "completed": True}
+    run = load_run(trained_run)
+    assert run.config["architecture"]["units"] == 8
+    assert run.skeleton.n_joints == 64
+    assert run.model.count_params() > 0
+
+
+def test_resume_continues_from_the_last_epoch(tmp_path, synthetic_paths):
+    out = tmp_path / "run"
+    train_run("lstm1_small", out, data=synthetic_paths, epochs=1, overrides=dict(units=8, window=30, step=15),
+              verbose=0)
+    before = load_run(out).model.get_weights()
+    run = train_run("lstm1_small", out, resume=True, epochs=3, verbose=0)
+    with open(out / "history.csv") as handle:
+        epochs = [int(row["epoch"]) for row in csv.DictReader(handle)]
+    assert epochs == [0, 1, 2]
+    assert run.metrics["epochs"] == 3
+    assert any(not np.allclose(a, b) for a, b in zip(before, run.model.get_weights()))
+
+
+class _Interrupt(keras.callbacks.Callback):
+    def on_train_batch_end(self, batch, logs=None):
+        if batch == 1:
+            raise KeyboardInterrupt
+
+
+def test_interrupt_leaves_a_usable_checkpoint(tmp_path, synthetic_paths):
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        train_run("lstm1_small", out, data=synthetic_paths, epochs=3, verbose=0,
+                  overrides=dict(units=8, window=30, step=15), callbacks=[_Interrupt()])
+    model = keras.saving.load_model(out / "last.keras")
+    assert model.predict(np.zeros((1, 30, 192), "float32"), verbose=0).shape == (1, 192)
+    run = train_run("lstm1_small", out, resume=True, epochs=1, verbose=0)
+    assert run.metrics["epochs"] == 1
+
+
+def test_nan_loss_stops_with_a_clear_message(tmp_path, synthetic_paths, capsys):
+    rc = main(["train", "lstm1_small", "--data", *synthetic_paths, "--out", str(tmp_path / "nan"),
+               "--epochs", "2", "--verbose", "0", *TINY, "learning_rate=1e30"])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert "NaN" in err and "learning rate" in err and "Traceback" not in err
+
+
+def test_generate_writes_bvh_npz_and_gif(trained_run, synthetic_paths, tmp_path):
+    seed = synthetic_paths[0]
+    for name in ("out.bvh", "out.npz", "out.gif"):
+        assert main(["generate", str(trained_run), "--seed", seed, "--frames", "12",
+                     "--out", str(tmp_path / name)]) == 0
+    motion = motionzoo.read_bvh(tmp_path / "out.bvh")
+    assert motion.n_frames == 30 + 12 and motion.skeleton.n_joints == 64
+    data = np.load(tmp_path / "out.npz")
+    assert data["positions"].shape[0] == 42
+
+
+def test_evaluate_writes_table_and_figures(trained_run, tmp_path, capsys):
+    out = tmp_path / "eval"
+    assert main(["evaluate", str(trained_run), "--out", str(out), "--n-frames", "20",
+                 "--n-seeds", "4"]) == 0
+    text = capsys.readouterr().out
+    assert "ground truth" in text and "IJV" in text
+    for name in ("table.md", "table.csv", "table.json", "fig1_ijv_per_frame.png",
+                 "fig2_ijv_per_joint.png", "fig3_ijv_vs_energy.png"):
+        assert (out / name).is_file(), name
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["train", "lstm9", "--synthetic", "--out", "{tmp}/x"], "did you mean"),
+    (["train", "lstm1_small", "--data", "{tmp}/missing", "--out", "{tmp}/x"], "does not exist"),
+    (["train", "lstm1_small", "--out", "{tmp}/x"], "--data"),
+    (["train", "lstm1_small", "--synthetic", "--out", "{tmp}/x", "unitz=3"], "unknown override 'unitz'"),
+    (["train", "lstm1_small", "--synthetic", "--out", "{tmp}/file/x"], "cannot write"),
+    (["generate", "{tmp}/norun", "--seed", "{tmp}/a.bvh", "--out", "{tmp}/o.bvh"], "does not exist"),
+    (["info", "lstm33"], "unknown model"),
+])
+def test_bad_arguments_get_one_clear_line(argv, message, tmp_path, capsys):
+    (tmp_path / "file").write_text("not a directory")
+    rc = main([a.replace("{tmp}", str(tmp_path)) for a in argv])
+    err = capsys.readouterr().err
+    assert rc != 0
+    assert message in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_generate_refuses_a_seed_with_another_skeleton(trained_run, bvh_dir, tmp_path, capsys):
+    rc = main(["generate", str(trained_run), "--seed", str(bvh_dir / "cmu_fairmotion" / "01_01.bvh"),
+               "--frames", "5", "--out", str(tmp_path / "o.bvh")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "different skeleton" in err
+
+
+def test_list_shows_every_entry_with_its_parameter_count(capsys):
+    assert main(["list", "lstm?"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [line.split()[0] for line in lines[1:]] == ["lstm1", "lstm2", "lstm3"]
+    assert "20,972,192" in lines[3]
+
+
+def test_help_of_every_command_has_examples(capsys):
+    for command in ("list", "info", "train", "evaluate", "generate", "demo"):
+        with pytest.raises(SystemExit) as exit_info:
+            main([command, "--help"])
+        assert exit_info.value.code == 0
+        assert "examples:" in capsys.readouterr().out
