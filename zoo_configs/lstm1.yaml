@@ -19,6 +19,7 @@ architecture:
   output_bias_initializer: zeros
   output_mode: last   # last: predict the frame after the window; sequence: every next frame
   residual: false
+# Keras 3 RMSprop (rho 0.9, epsilon 1e-7 under the square root; Keras 2 added it after): same to 1e-7
 optimizer: {class_name: RMSprop, config: {learning_rate: 0.001}}
 loss: mse
 data:

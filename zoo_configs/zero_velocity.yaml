@@ -7,6 +7,7 @@ reference: Martinez, Black, Romero (2017), On human motion prediction using recu
 architecture:
   output_mode: last
   residual: true   # the prediction is the last frame plus nothing
+# Keras 3 RMSprop (rho 0.9, epsilon 1e-7 under the square root; Keras 2 added it after): same to 1e-7
 optimizer: {class_name: RMSprop, config: {learning_rate: 0.001}}
 loss: mse
 data:
