@@ -99,7 +99,7 @@ def test_overrides_reach_the_model_and_its_config():
         build("lstm2", input_dim=6, units=[5, 7, 9])
     model = build("lstm1", input_dim=6, units=4, optimizer="adam", loss="mae", window=50)
     assert isinstance(model.optimizer, keras.optimizers.Adam) and model.loss == "mae"
-    assert model.window == 50
+    assert model.window == 50 and model.zoo_config["data"]["window"] == 50
 
 
 def test_build_from_yaml_path_and_dict(tmp_path):

@@ -269,6 +269,8 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
         input_dim = _skeleton_input_dim(skeleton)
     if window is None:
         window = cfg["data"].get("window")
+    else:
+        cfg["data"]["window"] = int(window)  # the model's zoo_config says what it was built for
     builder = _REGISTRY[cfg["builder"]].builder
     model = builder(cfg, input_dim=int(input_dim), window=window, skeleton=skeleton,
                     normalizer=normalizer)
