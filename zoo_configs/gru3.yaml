@@ -3,7 +3,7 @@ name: gru3
 builder: gru3
 description: >-
   LSTM3's stack with GRU layers: 3 stacked GRU layers of 1000 units, the paper's activations and initialisers, Dense(3J) linear output.
-reference: Cho et al. (2014), Learning Phrase Representations using RNN Encoder-Decoder; stack after Khan, Feng, Xu (2017), Recurrent Neural Networks for Modeling Motion Capture Data, section 2.2
+reference: Cho et al. (2014), Learning Phrase Representations using RNN Encoder-Decoder; stack after Khan, Huttunen, Suominen, Gotchev (2017), Recurrent Neural Networks for Modeling Motion Capture Data, section 2.2
 architecture:
   cell: gru
   layers: 3

@@ -3,7 +3,7 @@ name: lstm2
 builder: lstm2
 description: >-
   LSTM2 of the paper: 2 stacked LSTM layer(s) of 1000 units (all but the last return sequences), Dense(3J) linear output, trained with MSE and RMSprop(0.001) to predict the frame after a 200-frame window.
-reference: Khan, Feng, Xu (2017), Recurrent Neural Networks for Modeling Motion Capture Data, section 2.2
+reference: Khan, Huttunen, Suominen, Gotchev (2017), Recurrent Neural Networks for Modeling Motion Capture Data, section 2.2
 architecture:
   cell: lstm
   layers: 2

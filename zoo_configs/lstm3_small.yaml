@@ -3,7 +3,7 @@ name: lstm3_small
 builder: lstm3_small
 description: >-
   CPU-sized LSTM3: the paper's settings with 3 layer(s) of 256 units instead of 1000, for machines without a GPU.
-reference: Khan, Feng, Xu (2017), Recurrent Neural Networks for Modeling Motion Capture Data, section 2.2 (units reduced)
+reference: Khan, Huttunen, Suominen, Gotchev (2017), Recurrent Neural Networks for Modeling Motion Capture Data, section 2.2 (units reduced)
 architecture:
   cell: lstm
   layers: 3
