@@ -29,7 +29,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     from motionzoo import plots
-    from motionzoo.training import make_splits, train_run
+    from motionzoo.training import run_splits, train_run
 
     out = Path(args.out)
     overrides = {"units": 16, "window": 40, "step": 20} if args.size == "tiny" else {}
@@ -43,7 +43,7 @@ def main(argv=None) -> int:
                                 time_budget=args.minutes * 60, cm_per_unit=args.cm_per_unit,
                                 epochs=1000, verbose=2)
     first = runs["LSTM1"]
-    _, _, test = make_splits(first.config, source, cm_per_unit=args.cm_per_unit)
+    _, _, test = run_splits(first)
     report = motionzoo.evaluate_models({k: (r.model, r.normalizer) for k, r in runs.items()}, test,
                                        n_frames=args.n_frames, n_seeds=args.n_seeds)
     report.save(out)

@@ -71,6 +71,13 @@ def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:
     return out
 
 
+def _held_out(text: str) -> int | float:
+    value = float(text)
+    if value < 0 or (value >= 1 and value != int(value)):
+        raise argparse.ArgumentTypeError(f"expected a window count or a fraction in (0, 1), found {text!r}")
+    return int(value) if value >= 1 or value == 0 else value
+
+
 def _writable_dir(path: str | os.PathLike) -> Path:
     directory = Path(path)
     try:
@@ -147,7 +154,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         run = train_run(args.model, out, data=args.data or None, synthetic=args.synthetic,
                         epochs=args.epochs, patience=args.patience, resume=args.resume,
                         overrides=overrides, seed=args.seed, cm_per_unit=args.cm_per_unit,
-                        time_budget=args.time_budget, verbose=args.verbose)
+                        time_budget=args.time_budget, val=args.val, test=args.test,
+                        by=args.split_by, joints=args.joints, verbose=args.verbose)
     except KeyboardInterrupt:
         print(f"\nmotionzoo: interrupted; the last finished epoch is saved in {out / 'last.keras'}; "
               f"continue with: motionzoo train {args.model} --out {out} --resume", file=sys.stderr)
@@ -162,24 +170,20 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def _evaluation_data(runs, data: Sequence[str] | None):
     """Seeds for evaluation: --data files, else the first run's own test split."""
-    from motionzoo.training import make_splits
+    from motionzoo.data import MotionSequence
+    from motionzoo.training import run_splits
 
     first = runs[0]
-    source = list(data) if data else first.training.get("source")
-    if source is None:
-        raise CLIError(f"{first.directory} does not record its data; pass --data")
     if data:
         for item in data:
             if not Path(item).exists():
                 raise CLIError(f"evaluation data {item} does not exist")
-        source = [str(s) for s in source] if len(source) > 1 else str(source[0])
-        from motionzoo.data import MotionSequence
-
+        source = [str(s) for s in data] if len(data) > 1 else str(data[0])
         return MotionSequence(source, window=int(first.config["data"].get("window", 200)),
                               step=int(first.config["data"].get("step", 100)), shuffle=False,
-                              normalize=False, cm_per_unit=first.cm_per_unit)
-    _, _, test = make_splits(first.config, source, seed=first.training.get("seed", 0),
-                             cm_per_unit=first.cm_per_unit)
+                              normalize=False, cm_per_unit=first.cm_per_unit,
+                              joints=first.training.get("joints"))
+    _, _, test = run_splits(first)
     if test is None or not test.n_windows:
         raise CLIError(f"the run {first.directory} has no test windows; pass --data")
     return test
@@ -335,6 +339,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cm-per-unit", type=float, default=1.0,
                    help="centimetres per BVH unit, for IJV/MID in cm (default 1)")
     p.add_argument("--seed", type=int, default=0, help="split and shuffle seed")
+    p.add_argument("--val", type=_held_out, default=None,
+                   help="validation windows (an int) or fraction (default 500, or 0.1 for small data)")
+    p.add_argument("--test", type=_held_out, default=None,
+                   help="test windows (an int) or fraction (default 500, or 0.1 for small data)")
+    p.add_argument("--split-by", choices=("window", "file"), default="window")
+    p.add_argument("--joints", default=None,
+                   help="'shared' keeps the joints all files share by name (mixed exporters)")
     p.add_argument("--verbose", type=int, default=1, choices=(0, 1, 2))
     p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="config overrides")
     p.set_defaults(func=cmd_train)

@@ -46,7 +46,7 @@ def run_demo(out: str | Path = "demo_out", *, minutes: float = 5.0, seed: int = 
     from motionzoo.datasets import make_synthetic
     from motionzoo.evaluation import evaluate_models
     from motionzoo.synthesis import generate
-    from motionzoo.training import make_splits, train_run
+    from motionzoo.training import run_splits, train_run
 
     def say(message: str) -> None:
         if verbose:
@@ -72,7 +72,7 @@ def run_demo(out: str | Path = "demo_out", *, minutes: float = 5.0, seed: int = 
                                    quality_frames=60, quality_seeds=4, verbose=verbose and 2)
 
     first = next(iter(runs.values()))
-    _, _, test = make_splits(first.config, source, seed=seed)
+    _, _, test = run_splits(first)
     say(f"evaluating {len(runs)} models on up to {eval_seeds} test seeds x {eval_frames} frames")
     report = evaluate_models({name: (run.model, run.normalizer) for name, run in runs.items()},
                              test, n_frames=eval_frames, n_seeds=eval_seeds, mode="auto",

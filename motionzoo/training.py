@@ -184,8 +184,12 @@ def _held_out_sizes(n_windows: int) -> tuple[float | int, float | int]:
     return (500, 500) if n_windows >= 5000 else (0.1, 0.1)
 
 
+#: How a run's data were split; recorded in config.yaml so evaluation finds the same test windows.
+SPLIT_FIELDS = ("seed", "val", "test", "by", "joints", "cm_per_unit")
+
+
 def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None, test: Any = None,
-                cm_per_unit: float = 1.0, by: str = "window"):
+                cm_per_unit: float = 1.0, by: str = "window", joints: Any = None):
     """Train / validation / test MotionSequences for ``config``'s data settings.
 
     Args:
@@ -195,6 +199,7 @@ def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None,
         val, test: held-out windows or fractions; default 500/500 for big data, else 10 % each.
         cm_per_unit: centimetres per position unit, for the metrics.
         by: ``"window"`` or ``"file"``.
+        joints: None, ``"shared"`` (the joints all files share by name) or a list of names.
     """
     from motionzoo.data import MotionSequence, split
 
@@ -202,18 +207,29 @@ def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None,
     kwargs = {k: data[k] for k in ("window", "step", "batch_size", "targets", "root") if k in data}
     if val is None or test is None:
         probe = MotionSequence(source, window=kwargs.get("window", 200), step=kwargs.get("step", 100),
-                               normalize=False, shuffle=False)
+                               normalize=False, shuffle=False, joints=joints)
         default_val, default_test = _held_out_sizes(probe.n_windows)
         val = default_val if val is None else val
         test = default_test if test is None else test
-    return split(source, val=val, test=test, by=by, seed=seed, cm_per_unit=cm_per_unit, **kwargs)
+    return split(source, val=val, test=test, by=by, seed=seed, cm_per_unit=cm_per_unit,
+                 joints=joints, **kwargs)
+
+
+def run_splits(run: "Run"):
+    """The (train, val, test) MotionSequences a run was trained and is evaluated on."""
+    source = run.training.get("source")
+    if source is None:
+        raise RunError(f"{run.directory} does not record its training data")
+    return make_splits(run.config, source, **{k: run.training[k] for k in SPLIT_FIELDS
+                                              if k in run.training})
 
 
 def train_run(model: str | os.PathLike | Mapping, out: str | os.PathLike, *, data: Any = None,
               synthetic: bool = False, epochs: int = 100, patience: int = 5, resume: bool = False,
               overrides: Mapping[str, Any] | None = None, seed: int = 0, cm_per_unit: float = 1.0,
               quality_frames: int = 60, quality_seeds: int = 8, time_budget: float | None = None,
-              val: Any = None, test: Any = None, callbacks: Sequence[Any] = (),
+              val: Any = None, test: Any = None, by: str = "window", joints: Any = None,
+              callbacks: Sequence[Any] = (),
               verbose: Any = "auto") -> Run:
     """Train a zoo entry into a run directory with the paper's training protocol.
 
@@ -235,6 +251,8 @@ def train_run(model: str | os.PathLike | Mapping, out: str | os.PathLike, *, dat
         quality_frames, quality_seeds: size of the MotionQuality generation per epoch.
         time_budget: stop after this many seconds (checked after each batch).
         val, test: held-out sizes (see :func:`make_splits`).
+        by: split ``"window"`` (default) or ``"file"``.
+        joints: ``"shared"`` to keep the joints all files share by name, or a list of names.
         callbacks: extra Keras callbacks, run after motionzoo's own.
         verbose: Keras' fit verbosity.
 
@@ -261,16 +279,16 @@ def train_run(model: str | os.PathLike | Mapping, out: str | os.PathLike, *, dat
         training = saved["training"]
         source = training["source"]
         initial_epoch = int(json.loads(state_path.read_text())["epochs_done"]) if state_path.is_file() else 0
-        seed, cm_per_unit = training["seed"], training["cm_per_unit"]
     else:
         config = apply_overrides(_resolve(model), dict(overrides or {}))
         source, data_info = _data_source(data, synthetic, directory, seed)
-        training = {"source": source, "seed": seed, "cm_per_unit": cm_per_unit, "epochs": epochs,
+        training = {"source": source, "seed": seed, "val": val, "test": test, "by": by,
+                    "joints": joints, "cm_per_unit": cm_per_unit, "epochs": epochs,
                     "patience": patience, **data_info}
         initial_epoch = 0
 
-    train_ds, val_ds, test_ds = make_splits(config, source, seed=seed, val=val, test=test,
-                                            cm_per_unit=cm_per_unit)
+    train_ds, val_ds, test_ds = make_splits(config, source, **{k: training[k] for k in SPLIT_FIELDS
+                                                               if k in training})
     if train_ds.n_windows == 0:
         raise RunError(f"no training windows: the data have fewer than window+1 = "
                        f"{train_ds.window + 1} frames per file")
