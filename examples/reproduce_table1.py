@@ -47,9 +47,7 @@ def main(argv=None) -> int:
     report = motionzoo.evaluate_models({k: (r.model, r.normalizer) for k, r in runs.items()}, test,
                                        n_frames=args.n_frames, n_seeds=args.n_seeds)
     report.save(out)
-    plots.plot_ijv_per_frame(report, path=out / "fig1_ijv_per_frame.png")
-    plots.plot_ijv_per_joint(report, test.joint_names, path=out / "fig2_ijv_per_joint.png")
-    plots.plot_ijv_vs_energy(report, path=out / "fig3_ijv_vs_energy.png")
+    plots.save_figures(report, out)
     print(report.to_markdown())
     print(f"\nTable 1, figures and per-frame arrays in {out}")
     return 0

@@ -79,15 +79,12 @@ def _held_out(text: str) -> int | float:
 
 
 def _writable_dir(path: str | os.PathLike) -> Path:
-    directory = Path(path)
+    from motionzoo.training import RunError, check_writable
+
     try:
-        directory.mkdir(parents=True, exist_ok=True)
-        probe = directory / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as error:
-        raise CLIError(f"cannot write to output directory {directory}: {error.strerror or error}")
-    return directory
+        return check_writable(Path(path))
+    except RunError as error:
+        raise CLIError(str(error)) from None
 
 
 def _example_skeleton():
@@ -213,9 +210,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                              test, n_frames=args.n_frames, n_seeds=args.n_seeds, mode=args.mode,
                              batch_size=args.batch_size)
     report.save(out)
-    plots.plot_ijv_per_frame(report, path=out / "fig1_ijv_per_frame.png")
-    plots.plot_ijv_per_joint(report, test.joint_names, path=out / "fig2_ijv_per_joint.png")
-    plots.plot_ijv_vs_energy(report, path=out / "fig3_ijv_vs_energy.png")
+    plots.save_figures(report, out)
     print(report.to_markdown())
     print(f"\nwrote {out / 'table.md'}, table.csv, table.json and fig1-3 PNGs in {out}")
     return 0

@@ -79,13 +79,8 @@ def run_demo(out: str | Path = "demo_out", *, minutes: float = 5.0, seed: int = 
                              verbose=0)
     eval_dir = out / "evaluation"
     report.save(eval_dir)
-    written = {"table": eval_dir / "table.md", "csv": eval_dir / "table.csv"}
-    written["fig1"] = eval_dir / "fig1_ijv_per_frame.png"
-    written["fig2"] = eval_dir / "fig2_ijv_per_joint.png"
-    written["fig3"] = eval_dir / "fig3_ijv_vs_energy.png"
-    plots.plot_ijv_per_frame(report, path=written["fig1"])
-    plots.plot_ijv_per_joint(report, test.joint_names, path=written["fig2"])
-    plots.plot_ijv_vs_energy(report, path=written["fig3"])
+    written = {"table": eval_dir / "table.md", "csv": eval_dir / "table.csv",
+               **plots.save_figures(report, eval_dir)}
 
     best = runs.get("lstm3_small", first)
     seeds, _ = test.seeds(1, eval_frames)

@@ -32,8 +32,8 @@ from matplotlib.figure import Figure
 
 from motionzoo.evaluation import GROUND_TRUTH, EvaluationReport
 
-__all__ = ["plot_ijv_per_frame", "plot_ijv_per_joint", "plot_ijv_vs_energy", "animate_skeleton",
-           "SEED_COLOR", "GENERATED_COLOR"]
+__all__ = ["plot_ijv_per_frame", "plot_ijv_per_joint", "plot_ijv_vs_energy", "save_figures",
+           "animate_skeleton", "SEED_COLOR", "GENERATED_COLOR"]
 
 SEED_COLOR = "tab:blue"
 GENERATED_COLOR = "tab:green"
@@ -199,6 +199,30 @@ def plot_ijv_vs_energy(report: EvaluationReport, thresholds: Sequence[float] | N
 
 # --- skeleton animation -------------------------------------------------------------------
 _AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def save_figures(report: EvaluationReport, directory: str | os.PathLike) -> dict[str, Path]:
+    """Write the paper's Figs. 1-3 for ``report`` as PNG files into ``directory``.
+
+    Args:
+        report: an :class:`EvaluationReport` (its joint names label Fig. 2).
+        directory: output directory (created).
+
+    Returns:
+        ``{"fig1": path, "fig2": path, "fig3": path}``.
+
+    Example:
+        >>> paths = save_figures(evaluate_models({"LSTM3": model}, test), "eval")   # doctest: +SKIP
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = {"fig1": directory / "fig1_ijv_per_frame.png",
+             "fig2": directory / "fig2_ijv_per_joint.png",
+             "fig3": directory / "fig3_ijv_vs_energy.png"}
+    plot_ijv_per_frame(report, path=paths["fig1"])
+    plot_ijv_per_joint(report, path=paths["fig2"])
+    plot_ijv_vs_energy(report, path=paths["fig3"])
+    return paths
 
 
 def _view_axes(view: str, up: str) -> tuple[int, int]:

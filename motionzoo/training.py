@@ -150,14 +150,16 @@ class _AtomicCheckpoint(keras.callbacks.Callback):
             _save_model(self.model, self.directory / BEST_MODEL)
 
 
-def _check_writable(directory: Path) -> None:
+def check_writable(directory: Path) -> Path:
+    """Create ``directory`` if needed and make sure files can be written there."""
     try:
         directory.mkdir(parents=True, exist_ok=True)
         probe = directory / ".write-test"
         probe.write_text("")
         probe.unlink()
     except OSError as error:
-        raise RunError(f"cannot write to run directory {directory}: {error.strerror or error}") from error
+        raise RunError(f"cannot write to directory {directory}: {error.strerror or error}") from error
+    return directory
 
 
 def _data_source(data: Any, synthetic: bool, directory: Path, seed: int) -> tuple[Any, dict]:
@@ -268,7 +270,7 @@ def train_run(model: str | os.PathLike | Mapping, out: str | os.PathLike, *, dat
     from motionzoo.models.registry import apply_overrides, _resolve
 
     directory = Path(out)
-    _check_writable(directory)
+    check_writable(directory)
     state_path = directory / STATE
     if resume:
         if not (directory / LAST_MODEL).is_file() or not (directory / RUN_CONFIG).is_file():

@@ -135,3 +135,22 @@ def test_gif_long_sequence_is_subsampled_and_3d_view(tmp_path):
     with pytest.raises(ValueError, match="views: expected"):
         plots.animate_skeleton(pos[:2], PARENTS, tmp_path / "c.gif", views=("back",))
     assert not (tmp_path / "c.gif").exists()
+
+
+def test_save_figures_writes_the_three_paper_figures(tmp_path):
+    from motionzoo.evaluation import evaluate_models
+    from motionzoo.plots import save_figures
+    import keras
+
+    rng = np.random.default_rng(0)
+    parents = np.array([-1, 0, 1])
+    seed = rng.normal(size=(4, 10, 9)).astype("float32")
+    truth = rng.normal(size=(4, 12, 9)).astype("float32")
+    inputs = keras.Input((10, 9))
+    model = keras.Model(inputs, keras.layers.Lambda(lambda x: x[:, -1] * 1.01)(inputs))
+    report = evaluate_models({"scale": model}, (seed, truth, parents, ["a", "b", "c"]), n_frames=12,
+                             mode="window", verbose=0)
+    paths = save_figures(report, tmp_path / "figs")
+    assert sorted(paths) == ["fig1", "fig2", "fig3"]
+    for path in paths.values():
+        assert Image.open(path).format == "PNG"
