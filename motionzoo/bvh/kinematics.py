@@ -169,6 +169,14 @@ def forward_kinematics(
 
     Returns:
         float64 array (F, J + len(end_sites), 3).
+
+    Example:
+        >>> pos = forward_kinematics(np.array([-1, 0]), np.array([[0., 0, 0], [1, 0, 0]]),
+        ...                          np.array([[0, -1, -1], [-1, -1, -1]]),
+        ...                          np.array([[2, 0, 1], [0, 1, 2]]),
+        ...                          np.full((2, 3), -1), np.array([[90.0]]))
+        >>> np.round(pos[0], 6).tolist()
+        [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
     """
     parents = np.asarray(parents, dtype=np.intp)
     offsets = np.asarray(offsets, dtype=np.float64)
@@ -181,48 +189,68 @@ def forward_kinematics(
     out = np.empty((n_frames, n_out, 3))
     if n_frames == 0 or n_out == 0:
         return out
-    plan = _fk_plan(parents, rot_index, rot_perm, pos_index, site_joints)
     site_offsets = (np.stack([np.asarray(end_sites[j], np.float64) for j in site_joints])
                     if site_joints.size else np.zeros((0, 3)))
-    chunk = max(1, min(n_frames, _CHUNK_FLOATS // (18 * max(1, plan["n_rot"]) + 3 * n_out)))
+    plan = _fk_plan(parents, offsets, np.asarray(rot_index, dtype=np.intp),
+                    np.asarray(rot_perm, dtype=np.intp), np.asarray(pos_index, dtype=np.intp),
+                    site_joints, site_offsets)
+    # Small chunks keep the work arrays in cache (measured: ~500-800 frames beat both the
+    # whole motion at once and smaller chunks, whose per-level call overhead adds up).
+    per_frame = 21 * max(1, plan["n_rot"]) + 6 * n_out
+    chunk = max(1, min(n_frames, _CHUNK_FLOATS // per_frame))
+    if n_frames - chunk < chunk // 4:  # no tiny last chunk: one call does it all
+        chunk = n_frames
     for f0 in range(0, n_frames, chunk):
         f1 = min(n_frames, f0 + chunk)
-        _fk_chunk(plan, offsets, channels[f0:f1], add_positions, site_offsets, out[f0:f1])
+        _fk_chunk(plan, channels[f0:f1], add_positions, out[f0:f1])
     return out
 
 
-def _fk_plan(parents, rot_index, rot_perm, pos_index, site_joints) -> dict:
-    """Index arrays for `_fk_chunk`, computed once per call (cheap: a loop over joints).
+def _fk_plan(parents, offsets, rot_index, rot_perm, pos_index, site_joints, site_offsets
+             ) -> dict:
+    """Index arrays for `_fk_chunk`, computed once per call (cheap: a loop over levels).
 
     Joints are regrouped by depth so that each level's rows in the work arrays form one
-    contiguous slice: reads and writes of a level are views, not gathers.
+    contiguous slice: reads and writes of a level are views, not gathers. End sites are
+    handled as extra rotation-free joints one level below their parent.
     """
     n_joints = parents.shape[0]
-    has_child = np.zeros(n_joints, dtype=bool)
-    has_child[parents[parents >= 0]] = True
-    has_child[site_joints] = True
-    depth = np.zeros(n_joints, dtype=np.intp)
-    for j in range(n_joints):
-        if parents[j] >= 0:
-            depth[j] = depth[parents[j]] + 1
+    n_sites = site_joints.size
+    # end sites become pseudo-joints J.. J+S-1 with no channels
+    par = np.concatenate([parents, site_joints])
+    off = np.concatenate([offsets, site_offsets]) if n_sites else offsets
+    rot_index = np.concatenate([rot_index, np.full((n_sites, 3), -1, np.intp)])
+    rot_perm = np.concatenate([rot_perm, np.tile(np.arange(3), (n_sites, 1))])
+    pos_index = np.concatenate([pos_index, np.full((n_sites, 3), -1, np.intp)])
+    n_all = n_joints + n_sites
+    has_child = np.zeros(n_all, dtype=bool)
+    has_child[par[par >= 0]] = True  # leaves' rotations move nothing we output
+    depth = np.zeros(n_all, dtype=np.intp)
+    for j in range(n_all):
+        if par[j] >= 0:
+            depth[j] = depth[par[j]] + 1
     order = np.argsort(depth, kind="stable")  # joints by (depth, file order)
-    prow = np.empty(n_joints, dtype=np.intp)
-    prow[order] = np.arange(n_joints)
-    rot_joints = order[has_child[order]]  # leaves' rotations move nothing we output
-    row = np.full(n_joints, -1, dtype=np.intp)
+    prow = np.empty(n_all, dtype=np.intp)
+    prow[order] = np.arange(n_all)
+    rot_joints = order[has_child[order]]
+    row = np.full(n_all, -1, dtype=np.intp)
     row[rot_joints] = np.arange(rot_joints.size)
     levels = []
     p0 = r0 = 0
-    for d in range(int(depth.max()) + 1 if n_joints else 0):
+    for d in range(int(depth.max()) + 1):
         joints = order[depth[order] == d]
-        n_rot = int(has_child[joints].sum())
-        pj = parents[joints]
-        lev = {"p": slice(p0, p0 + joints.size), "r": slice(r0, r0 + n_rot),
-               "joints": joints, "root": bool(d == 0)}
+        rot = has_child[joints]
+        n_rot = int(rot.sum())
+        lev = {"p": slice(p0, p0 + joints.size), "r": slice(r0, r0 + n_rot), "root": d == 0,
+               "off": off[joints][:, :, None]}  # (m, 3, 1)
         if d > 0:
+            pj = par[joints]
             lev["pp"] = _rows_or_slice(prow[pj])
             lev["wp"] = _rows_or_slice(row[pj])
-            lev["wp_rot"] = _rows_or_slice(row[parents[joints[has_child[joints]]]])
+            # the rotating joints' parents, as rows of the gathered parents (or of W)
+            lev["rot_sub"] = None if rot.all() else np.flatnonzero(rot)
+            lev["off_k"] = [np.ascontiguousarray(off[joints][:, k, None, None])
+                            for k in range(3)]  # (m, 1, 1) each
         li, ax = np.nonzero(pos_index[joints] >= 0)
         lev["pos_local"], lev["pos_axis"] = li, ax
         lev["pos_col"] = pos_index[joints][li, ax]
@@ -233,10 +261,16 @@ def _fk_plan(parents, rot_index, rot_perm, pos_index, site_joints) -> dict:
     perms = rot_perm[rot_joints]
     for perm in sorted({tuple(p) for p in perms.tolist()}):
         rows = np.flatnonzero((perms == np.array(perm)).all(axis=1))
-        groups.append((perm, _parity(perm), rows))
-    return {"n_rot": rot_joints.size, "rot_index": rot_index[rot_joints], "levels": levels,
-            "groups": groups, "prow": prow, "row": row, "order": order,
-            "site_joints": site_joints, "needs_zero": bool((rot_index[rot_joints] < 0).any())}
+        groups.append((perm, rows))
+    idx = rot_index[rot_joints]
+    missing = np.nonzero(idx < 0)
+    # degrees -> half the angle in radians; the sign folds the order's parity into sin
+    # (see euler_to_matrix): tan(-x) = -tan(x) flips s and keeps c.
+    scale = np.array([_HALF_RAD * _parity(p) for p in perms.tolist()]).reshape(-1, 1, 1)
+    return {"n_rot": rot_joints.size, "rot_cols": np.where(idx < 0, 0, idx).ravel(),
+            "missing": missing if missing[0].size else None, "scale": scale,
+            "levels": levels, "groups": groups, "n_all": n_all,
+            "out_rows": prow if not np.array_equal(prow, np.arange(n_all)) else None}
 
 
 def _rows_or_slice(rows: np.ndarray):
@@ -248,74 +282,98 @@ def _rows_or_slice(rows: np.ndarray):
     return rows
 
 
-def _matvec_add(Wp: np.ndarray, t: np.ndarray, out: np.ndarray) -> None:
-    """out += Wp @ t for stacks Wp (m, 3, 3, n) and t (m, 3, n or 1)."""
-    for k in range(3):
-        out += Wp[:, :, k] * t[:, None, k]
-
-
-def _fk_chunk(plan, offsets, channels, add_positions, site_offsets, out) -> None:
+def _local_rotations(plan, channels: np.ndarray) -> np.ndarray:
+    """(n_rot, 3, 3, n) local rotation matrices of the rotating joints, all at once."""
     n = channels.shape[0]
-    chT = np.ascontiguousarray(channels.T)  # (C, n): per-channel rows are contiguous
     n_rot = plan["n_rot"]
-    # local rotations of the joints that have children: L[r] is (3, 3, n)
+    # one gather of every angle, frames last so each (joint, axis) row is contiguous
+    ang = channels.T[plan["rot_cols"]].reshape(n_rot, 3, n)
+    if plan["missing"] is not None:
+        ang[plan["missing"]] = 0.0
+    # cos and sin via the half-angle tangent (see _cos_sin), in place: t -> s, inv -> c
+    ang *= plan["scale"]
+    t = np.tan(ang, out=ang)
+    inv = t * t
+    inv += 1.0
+    np.divide(2.0, inv, out=inv)  # 2 / (1 + t^2)
+    s = np.multiply(t, inv, out=t)  # 2t / (1 + t^2)
+    c = np.subtract(inv, 1.0, out=inv)  # (1 - t^2) / (1 + t^2)
     L = np.empty((n_rot, 3, 3, n))
-    if n_rot:
-        idx = plan["rot_index"]
-        if plan["needs_zero"]:
-            chT_ext = np.concatenate([chT, np.zeros((1, n))])
-            ang = chT_ext[np.where(idx < 0, chT.shape[0], idx)]
-        else:
-            ang = chT[idx]  # (n_rot, 3, n)
-        c, s = _cos_sin(ang)
-        for perm, parity, rows in plan["groups"]:
-            whole = rows.size == n_rot
-            cg = c if whole else c[rows]
-            sg = s if whole else s[rows]
-            if parity < 0:
-                sg = -sg
-            e = _xyz_elements(cg[:, 0], sg[:, 0], cg[:, 1], sg[:, 1], cg[:, 2], sg[:, 2])
-            for m in range(3):
-                for k in range(3):
-                    if whole:
-                        L[:, perm[m], perm[k]] = e[m][k]
-                    else:
-                        L[rows, perm[m], perm[k]] = e[m][k]
+    if len(plan["groups"]) == 1:  # one rotation order (the common case): views only
+        _fill_xyz(L, plan["groups"][0][0], c, s)
+    else:
+        for perm, rows in plan["groups"]:
+            Lg = np.empty((rows.size, 3, 3, n))
+            _fill_xyz(Lg, perm, c[rows], s[rows])
+            L[rows] = Lg
+    return L
+
+
+def _fill_xyz(L, perm, c, s) -> None:
+    """L[:, perm[m], perm[k]] = (Rx(a) Ry(b) Rz(c))[m, k], written in place (cf. _xyz_elements)."""
+    ca, cb, cc = c[:, 0], c[:, 1], c[:, 2]
+    sa, sb, sc = s[:, 0], s[:, 1], s[:, 2]
+
+    def el(m, k):
+        return L[:, perm[m], perm[k]]
+
+    tmp = np.empty_like(ca)
+    sasb = sa * sb
+    casb = ca * sb
+    np.multiply(cb, cc, out=el(0, 0))
+    np.negative(np.multiply(cb, sc, out=el(0, 1)), out=el(0, 1))
+    el(0, 2)[...] = sb
+    x = np.multiply(sasb, cc, out=el(1, 0))
+    x += np.multiply(ca, sc, out=tmp)
+    x = np.multiply(ca, cc, out=el(1, 1))
+    x -= np.multiply(sasb, sc, out=tmp)
+    np.negative(np.multiply(sa, cb, out=el(1, 2)), out=el(1, 2))
+    x = np.multiply(sa, sc, out=el(2, 0))
+    x -= np.multiply(casb, cc, out=tmp)
+    x = np.multiply(sa, cc, out=el(2, 1))
+    x += np.multiply(casb, sc, out=tmp)
+    np.multiply(ca, cb, out=el(2, 2))
+
+
+def _fk_chunk(plan, channels, add_positions, out) -> None:
+    n = channels.shape[0]
+    L = _local_rotations(plan, channels) if plan["n_rot"] else np.empty((0, 3, 3, n))
     W = np.empty_like(L)  # world rotations, same rows
-    P = np.empty((offsets.shape[0], 3, n))  # world positions, rows in depth order
+    P = np.empty((plan["n_all"], 3, n))  # world positions, rows in depth order
+    chT = channels.T  # a view: only the position columns are read from it
     for lev in plan["levels"]:
-        joints = lev["joints"]
-        off = offsets[joints][:, :, None]  # (m, 3, 1)
-        if lev["pos_col"].size:  # position channels: per-frame local translations
-            T = np.repeat(off, n, axis=2)
+        Pl = P[lev["p"]]
+        rs = lev["r"]
+        pos = lev["pos_col"].size > 0
+        if pos:  # position channels: per-frame local translations
+            T = np.repeat(lev["off"], n, axis=2)
             vals = chT[lev["pos_col"]]
             if add_positions:
                 T[lev["pos_local"], lev["pos_axis"]] += vals
             else:
                 T[lev["pos_local"], lev["pos_axis"]] = vals
-        else:
-            T = off
-        Pl = P[lev["p"]]
-        rs = lev["r"]
         if lev["root"]:
-            Pl[...] = T
+            Pl[...] = T if pos else lev["off"]
             W[rs] = L[rs]
             continue
-        Pl[...] = P[lev["pp"]]
-        _matvec_add(W[lev["wp"]], T, Pl)
+        wp = lev["wp"]
+        A = W[wp]  # parents' world rotations: a view when they form a run
+        # P = P_parent + W_parent @ t, three multiply-adds on (m, 3, n)
+        np.copyto(Pl, P[lev["pp"]])
+        prod = None
+        for k in range(3):
+            tk = T[:, k, None, :] if pos else lev["off_k"][k]
+            prod = np.multiply(A[:, :, k], tk, out=prod)
+            Pl += prod
         if rs.stop > rs.start:
-            A = W[lev["wp_rot"]]
+            sub = lev["rot_sub"]
+            Ar = A if sub is None or A.shape[0] == 1 else A[sub]
             B = L[rs]
             Wl = W[rs]
-            np.multiply(A[:, :, 0, None], B[:, None, 0], out=Wl)
-            tmp = A[:, :, 1, None] * B[:, None, 1]
+            np.multiply(Ar[:, :, 0, None], B[:, None, 0], out=Wl)
+            tmp = Ar[:, :, 1, None] * B[:, None, 1]
             Wl += tmp
-            np.multiply(A[:, :, 2, None], B[:, None, 2], out=tmp)
+            np.multiply(Ar[:, :, 2, None], B[:, None, 2], out=tmp)
             Wl += tmp
-    n_joints = offsets.shape[0]
-    out[:, :n_joints] = P[plan["prow"]].transpose(2, 0, 1)
-    sites = plan["site_joints"]
-    if sites.size:
-        ps = P[plan["prow"][sites]]
-        _matvec_add(W[plan["row"][sites]], site_offsets[:, :, None], ps)
-        out[:, n_joints:] = ps.transpose(2, 0, 1)
+    rows = plan["out_rows"]
+    out[...] = (P if rows is None else P[rows]).transpose(2, 0, 1)
