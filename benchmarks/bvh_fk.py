@@ -19,11 +19,14 @@ import tracemalloc
 import warnings
 from pathlib import Path
 
+import sys
+
 import numpy as np
 
-from motionzoo.bvh import read_bvh
-
 REPO = Path(__file__).resolve().parents[1]
+# measure this checkout, not whatever copy an editable install happens to point at
+sys.path.insert(0, str(REPO))
+from motionzoo.bvh import read_bvh  # noqa: E402
 
 
 def data_dir() -> Path:

@@ -191,9 +191,9 @@ def forward_kinematics(
         return out
     site_offsets = (np.stack([np.asarray(end_sites[j], np.float64) for j in site_joints])
                     if site_joints.size else np.zeros((0, 3)))
-    plan = _fk_plan(parents, offsets, np.asarray(rot_index, dtype=np.intp),
-                    np.asarray(rot_perm, dtype=np.intp), np.asarray(pos_index, dtype=np.intp),
-                    site_joints, site_offsets)
+    plan = _cached_plan(parents, offsets, np.asarray(rot_index, dtype=np.intp),
+                        np.asarray(rot_perm, dtype=np.intp),
+                        np.asarray(pos_index, dtype=np.intp), site_joints, site_offsets)
     # Small chunks keep the work arrays in cache (measured: ~500-800 frames beat both the
     # whole motion at once and smaller chunks, whose per-level call overhead adds up).
     per_frame = 21 * max(1, plan["n_rot"]) + 6 * n_out
@@ -204,6 +204,24 @@ def forward_kinematics(
         f1 = min(n_frames, f0 + chunk)
         _fk_chunk(plan, channels[f0:f1], add_positions, out[f0:f1])
     return out
+
+
+_PLAN_CACHE: dict[bytes, dict] = {}
+_PLAN_CACHE_SIZE = 32
+
+
+def _cached_plan(*arrays: np.ndarray) -> dict:
+    """`_fk_plan`, memoised on the skeleton's arrays: a dataset's files share one skeleton,
+    and building the plan (~0.3 ms) is a sizeable part of FK for short clips."""
+    key = b"|".join(a.dtype.str.encode() + repr(a.shape).encode() + a.tobytes()
+                    for a in arrays)
+    plan = _PLAN_CACHE.get(key)
+    if plan is None:
+        plan = _fk_plan(*arrays)
+        if len(_PLAN_CACHE) >= _PLAN_CACHE_SIZE:
+            _PLAN_CACHE.pop(next(iter(_PLAN_CACHE)))
+        _PLAN_CACHE[key] = plan
+    return plan
 
 
 def _fk_plan(parents, offsets, rot_index, rot_perm, pos_index, site_joints, site_offsets
