@@ -118,3 +118,12 @@ def test_lstm1_forward_matches_a_numpy_lstm_with_keras2_hard_sigmoid():
     got = keras.ops.convert_to_numpy(model(x))
     np.testing.assert_allclose(got, expected, atol=1e-5)
     assert isinstance(model, MotionModel)
+
+
+def test_activation_resolves_from_a_serialised_config():
+    import keras
+    from motionzoo.models.activations import get_activation, hard_sigmoid_keras2
+
+    config = keras.saving.serialize_keras_object(hard_sigmoid_keras2)
+    assert get_activation(config) is hard_sigmoid_keras2
+    assert get_activation("hard_sigmoid_keras2") is hard_sigmoid_keras2

@@ -32,9 +32,9 @@ ACTIVATIONS = {
 
 
 def get_activation(name_or_fn):
-    """Resolve an activation by name, including motionzoo's own, or pass a callable through."""
+    """Resolve an activation by name (motionzoo's own included), a serialised config, or a callable."""
     if callable(name_or_fn):
         return name_or_fn
-    if name_or_fn in ACTIVATIONS:
+    if isinstance(name_or_fn, str) and name_or_fn in ACTIVATIONS:
         return ACTIVATIONS[name_or_fn]
     return keras.activations.get(name_or_fn)
