@@ -7,8 +7,11 @@ the paper's models use Keras 2's hard sigmoid. These Functions compute exactly w
 ``keras.layers.LSTM`` / ``keras.layers.GRU(reset_after=True)`` compute, with
 
 - the input projection ``x @ W + b`` as one (T*B, F) x (F, nU) matmul;
-- a forward loop of one ``addmm`` per step plus in-place elementwise gate math;
-- a manual backward that walks the steps once to get the pre-activation gradients
+- a forward loop of one ``addmm`` per step plus in-place elementwise gate math (for hard
+  sigmoid, ``0.2 z + 0.5`` is folded into the weights so a gate is one ``clamp_``);
+- a manual backward that forms every gradient factor that does not depend on the incoming
+  gradient for all steps at once, then walks the steps once (six small ops and one matmul a
+  step) to get the pre-activation gradients
   ``dZ`` (T, B, nU), then forms ``dW = X^T dZ``, ``dU = H_prev^T dZ`` and ``dX = dZ W^T``
   as single large matmuls over all time steps;
 - ``dZ`` written in place over the saved gate activations, so backward allocates no
@@ -60,6 +63,19 @@ def _consumed_error() -> RuntimeError:
     )
 
 
+def _hard_sigmoid_affine(kernel, recurrent_kernel, bias, U: int):
+    """Fold hard sigmoid's ``0.2 z + 0.5`` into the weights of the i, f, o gates.
+
+    The forward pass then needs one ``clamp_`` per gate slice instead of three ops per step.
+    """
+    scale = torch.full((4 * U,), 0.2, dtype=kernel.dtype, device=kernel.device)
+    scale[2 * U : 3 * U] = 1.0  # the cell candidate keeps tanh
+    shift = torch.full((4 * U,), 0.5, dtype=kernel.dtype, device=kernel.device)
+    shift[2 * U : 3 * U] = 0.0
+    b = shift if bias is None else torch.addcmul(shift, bias, scale)
+    return kernel * scale, recurrent_kernel * scale, b
+
+
 class LSTMSequence(torch.autograd.Function):
     """Whole-sequence LSTM, Keras gate order (i, f, c, o); see the module docstring."""
 
@@ -68,27 +84,34 @@ class LSTMSequence(torch.autograd.Function):
         T, B, F = x.shape
         U = recurrent_kernel.shape[0]
         opts = dict(dtype=x.dtype, device=x.device)
+        hard = gate == "hard_sigmoid_keras2"
+        k, rk, b = (_hard_sigmoid_affine(kernel, recurrent_kernel, bias, U) if hard
+                    else (kernel, recurrent_kernel, bias))
         G = torch.empty(T, B, 4 * U, **opts)  # pre-activations, then activated gates
         x2 = x.reshape(T * B, F)
-        if bias is not None:
-            torch.addmm(bias, x2, kernel, out=G.view(T * B, 4 * U))
+        if b is not None:
+            torch.addmm(b, x2, k, out=G.view(T * B, 4 * U))
         else:
-            torch.mm(x2, kernel, out=G.view(T * B, 4 * U))
+            torch.mm(x2, k, out=G.view(T * B, 4 * U))
         C = torch.empty(T, B, U, **opts)
         TC = torch.empty(T, B, U, **opts)  # tanh(c), kept: backward would otherwise redo it
         H = torch.empty(T, B, U, **opts)
         h, c = h0, c0
         for t in range(T):
             g = G[t]
-            g.addmm_(h, recurrent_kernel)
-            _gate_(g[:, : 2 * U], gate)
+            g.addmm_(h, rk)
+            if hard:
+                g[:, : 2 * U].clamp_(0.0, 1.0)
+                g[:, 3 * U :].clamp_(0.0, 1.0)
+            else:
+                g[:, : 2 * U].sigmoid_()
+                g[:, 3 * U :].sigmoid_()
             g[:, 2 * U : 3 * U].tanh_()
-            _gate_(g[:, 3 * U :], gate)
-            ct, ht = C[t], H[t]
+            ct, ht, tct = C[t], H[t], TC[t]
             torch.mul(g[:, U : 2 * U], c, out=ct)  # f * c_prev
             ct.addcmul_(g[:, :U], g[:, 2 * U : 3 * U])  # + i * tanh(z_c)
-            torch.tanh(ct, out=TC[t])
-            torch.mul(g[:, 3 * U :], TC[t], out=ht)  # o * tanh(c)
+            torch.tanh(ct, out=tct)
+            torch.mul(g[:, 3 * U :], tct, out=ht)  # o * tanh(c)
             h, c = ht, ct
         ctx.gate = gate
         ctx.has_bias = bias is not None
@@ -107,28 +130,36 @@ class LSTMSequence(torch.autograd.Function):
         gate = ctx.gate
         T, B, F = x.shape
         U = recurrent_kernel.shape[0]
+        i, f, cc, o = G[..., :U], G[..., U : 2 * U], G[..., 2 * U : 3 * U], G[..., 3 * U :]
+        # Every factor that does not depend on the incoming gradient is formed for all steps at
+        # once, in place over the saved buffers, so the sequential loop is six small ops a step:
+        #   G's slots become K_i = tanh(z_c) g'(i), K_f = c_prev g'(f), K_c = i (1 - tanh(z_c)^2),
+        #   K_o = tanh(c) g'(o); C becomes f; OD = o (1 - tanh(c)^2).
+        OD = torch.addcmul(o, o, TC * TC, value=-1.0)
+        TC.mul_(_gate_grad(o, gate))
+        o.copy_(TC)
+        k_c = torch.addcmul(i, i, cc * cc, value=-1.0)
+        i.copy_(_gate_grad(i, gate).mul_(cc))
+        cc.copy_(k_c)
+        del k_c
+        k_f = _gate_grad(f, gate)
+        k_f[0].mul_(c0)
+        if T > 1:
+            k_f[1:].mul_(C[:-1])
+        C.copy_(f)
+        f.copy_(k_f)
+        del k_f
         dh = dh_last.clone() if dh_last is not None else torch.zeros_like(h0)
         dc = dc_last.clone() if dc_last is not None else torch.zeros_like(c0)
-        rk_t = recurrent_kernel.t()
+        rk_t = recurrent_kernel.t().contiguous()  # ~1.5x faster small matmuls than a strided view
         for t in range(T - 1, -1, -1):
             if dH is not None:
                 dh.add_(dH[t])
             g = G[t]
-            i, f, cc, o = g[:, :U], g[:, U : 2 * U], g[:, 2 * U : 3 * U], g[:, 3 * U :]
-            c_prev = C[t - 1] if t > 0 else c0
-            tc = TC[t]
-            # dc_t = dc_next + dh * o * (1 - tanh(c)^2)
-            dc.addcmul_(dh * o, 1.0 - tc * tc)
-            dz_o = (dh * tc).mul_(_gate_grad(o, gate))
-            dz_i = (dc * cc).mul_(_gate_grad(i, gate))
-            dz_c = (dc * i).mul_(1.0 - cc * cc)
-            dz_f = (dc * c_prev).mul_(_gate_grad(f, gate))
-            dc.mul_(f)  # becomes dc for step t-1
-            # overwrite the (now unneeded) activations of step t with dZ_t
-            i.copy_(dz_i)
-            f.copy_(dz_f)
-            cc.copy_(dz_c)
-            o.copy_(dz_o)
+            dc.addcmul_(dh, OD[t])  # dc_t = dc_next + dh o (1 - tanh(c)^2)
+            g[:, 3 * U :].mul_(dh)  # dz_o
+            g[:, : 3 * U].view(B, 3, U).mul_(dc.unsqueeze(1))  # dz_i, dz_f, dz_c
+            dc.mul_(C[t])  # dc for step t-1: dc_t * f_t
             dh = torch.mm(g, rk_t)  # dh for step t-1
         dZ = G.view(T * B, 4 * U)
         d_x = d_h0 = d_c0 = d_kernel = d_rec = d_bias = None
@@ -205,7 +236,7 @@ class GRUSequence(torch.autograd.Function):
         T, B, F = x.shape
         U = recurrent_kernel.shape[0]
         dh = dh_last.clone() if dh_last is not None else torch.zeros_like(h0)
-        rk_t = recurrent_kernel.t()
+        rk_t = recurrent_kernel.t().contiguous()
         for t in range(T - 1, -1, -1):
             if dH is not None:
                 dh.add_(dH[t])
