@@ -110,7 +110,9 @@ def test_short_training_run_lowers_the_loss(name):
     x, y_next, y_seq = motion_windows(n=48, T=10)
     y = y_seq if model.output_mode == "sequence" else y_next
     before = model.evaluate(x, y, batch_size=64, verbose=0)
-    history = model.fit(x, y, batch_size=16, epochs=8, verbose=0)
+    # lstm3_residual starts at the zero-velocity loss (zero-initialised head): give it longer
+    epochs = 24 if name == "lstm3_residual" else 8
+    history = model.fit(x, y, batch_size=16, epochs=epochs, verbose=0)
     after = model.evaluate(x, y, batch_size=64, verbose=0)
     assert np.isfinite(history.history["loss"]).all()
     assert after < 0.9 * before, (before, after)
@@ -155,3 +157,9 @@ def test_gru3_is_a_gru_stack_with_the_paper_settings():
     cfg = model.recurrent_layers[0].get_config()
     assert cfg["kernel_initializer"]["class_name"] == "Orthogonal"
     assert cfg["recurrent_initializer"]["class_name"] == "GlorotNormal"
+
+
+def test_residual_entry_starts_as_the_zero_velocity_baseline():
+    model = small("lstm3_residual", units=8)
+    x, _, _ = motion_windows(n=4, T=6)
+    np.testing.assert_array_equal(predict(model, x), x[:, -1])

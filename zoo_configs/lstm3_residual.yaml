@@ -15,7 +15,7 @@ architecture:
   bias_initializer: zeros
   unit_forget_bias: false   # all biases zero, as the paper states
   output_activation: linear
-  output_kernel_initializer: glorot_uniform   # not stated in the paper: Keras' default
+  output_kernel_initializer: zeros   # starts as the zero-velocity baseline; a random head makes every first delta noise that generation integrates
   output_bias_initializer: zeros
   output_mode: last   # last: predict the frame after the window; sequence: every next frame
   residual: true
