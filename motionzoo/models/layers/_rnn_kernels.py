@@ -50,8 +50,9 @@ def _gate_(z: torch.Tensor, gate: str) -> torch.Tensor:
 def _gate_grad(a: torch.Tensor, gate: str) -> torch.Tensor:
     """Derivative of the gate from its output ``a``."""
     if gate == "hard_sigmoid_keras2":
-        # 0.2 strictly inside the linear part, 0 where clipped.
-        return ((a > 0.0) & (a < 1.0)).to(a.dtype).mul_(0.2)
+        # 0.2 strictly inside the linear part, 0 where clipped: a - a^2 > 0 exactly when 0 < a < 1
+        # (three passes, no boolean temporaries).
+        return torch.addcmul(a, a, a, value=-1.0).gt_(0.0).mul_(0.2)
     return a * (1.0 - a)
 
 
@@ -136,10 +137,9 @@ class LSTMSequence(torch.autograd.Function):
         #   G's slots become K_i = tanh(z_c) g'(i), K_f = c_prev g'(f), K_c = i (1 - tanh(z_c)^2),
         #   K_o = tanh(c) g'(o); C becomes f; OD = o (1 - tanh(c)^2).
         OD = torch.addcmul(o, o, TC * TC, value=-1.0)
-        TC.mul_(_gate_grad(o, gate))
-        o.copy_(TC)
+        torch.mul(TC, _gate_grad(o, gate), out=o)
         k_c = torch.addcmul(i, i, cc * cc, value=-1.0)
-        i.copy_(_gate_grad(i, gate).mul_(cc))
+        torch.mul(_gate_grad(i, gate), cc, out=i)
         cc.copy_(k_c)
         del k_c
         k_f = _gate_grad(f, gate)
