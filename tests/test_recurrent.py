@@ -240,3 +240,25 @@ def test_symbolic_functional_model_save_load_round_trip(tmp_path):
                                rtol=0, atol=0)
     assert [w.path for w in lstm.weights][-3:] == [w.path for w in model.layers[1].weights][-3:]
     assert [tuple(w.shape) for w in lstm.weights] == [(F, 4 * U), (U, 4 * U), (4 * U,)]
+
+
+def test_step_matmul_equals_mm_packed_or_not():
+    import torch
+    from motionzoo.models.layers._rnn_kernels import StepMatmul
+
+    g = torch.Generator().manual_seed(0)
+    w = torch.randn(64, 96, generator=g)
+    for batch in (1, 7):
+        x = torch.randn(batch, 64, generator=g)
+        mm = StepMatmul(w, batch)
+        torch.testing.assert_close(mm(x), x @ w, rtol=1e-5, atol=1e-5)
+        # another batch size than packed for, a transposed (strided) weight, float64: plain mm
+        x2 = torch.randn(batch + 1, 64, generator=g)
+        torch.testing.assert_close(mm(x2), x2 @ w, rtol=1e-5, atol=1e-5)
+        wt = StepMatmul(w.t(), batch)
+        torch.testing.assert_close(wt(torch.randn(batch, 96, generator=g).double().float() * 0 + 1),
+                                   torch.ones(batch, 96) @ w.t(), rtol=1e-5, atol=1e-4)
+    mm64 = StepMatmul(w.double(), 3)
+    assert mm64.packed is None
+    x64 = torch.randn(3, 64, dtype=torch.float64, generator=g)
+    torch.testing.assert_close(mm64(x64), x64 @ w.double())

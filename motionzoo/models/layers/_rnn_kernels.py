@@ -40,6 +40,41 @@ from torch.autograd.function import once_differentiable
 GATES = ("hard_sigmoid_keras2", "sigmoid")
 
 
+def _has_mkl_packed_gemm() -> bool:
+    try:
+        w = torch.ones(3, 2)
+        packed = torch.ops.mkl._mkl_reorder_linear_weight(w, 1)
+        return bool(torch.allclose(torch.ops.mkl._mkl_linear(torch.ones(1, 2), packed, w, None, 1),
+                                   torch.full((1, 3), 2.0)))
+    except (AttributeError, RuntimeError):
+        return False
+
+
+_MKL_PACKED = _has_mkl_packed_gemm()
+
+
+class StepMatmul:
+    """``x @ w`` for many small ``x`` of one batch size against a fixed ``w`` (K, N).
+
+    The recurrent matmul of every time step multiplies a (B, K) state by the same weights. On
+    CPU float32 with MKL, packing ``w`` once for batch B (MKL's packed GEMM, what oneDNN's fused
+    RNNs do internally) makes each step's small-M matmul about 1.4x faster; elsewhere this is a
+    plain ``torch.mm``.
+    """
+
+    def __init__(self, w: torch.Tensor, batch: int):
+        self.w = w if w.is_contiguous() else w.contiguous()  # strided views are ~1.5x slower
+        self.batch, self.packed = int(batch), None
+        if _MKL_PACKED and w.device.type == "cpu" and w.dtype == torch.float32 and batch > 0:
+            self.wt = w.t().contiguous()  # (N, K): a linear layer's weight
+            self.packed = torch.ops.mkl._mkl_reorder_linear_weight(self.wt, self.batch)
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        if self.packed is None or x.shape[0] != self.batch:
+            return torch.mm(x, self.w)
+        return torch.ops.mkl._mkl_linear(x, self.packed, self.wt, None, self.batch)
+
+
 def _gate_(z: torch.Tensor, gate: str) -> torch.Tensor:
     """Apply the gate activation in place (same float ops as Keras' definitions)."""
     if gate == "hard_sigmoid_keras2":
@@ -98,9 +133,10 @@ class LSTMSequence(torch.autograd.Function):
         TC = torch.empty(T, B, U, **opts)  # tanh(c), kept: backward would otherwise redo it
         H = torch.empty(T, B, U, **opts)
         h, c = h0, c0
+        step_mm = StepMatmul(rk, B)
         for t in range(T):
             g = G[t]
-            g.addmm_(h, rk)
+            g.add_(step_mm(h))
             if hard:
                 g[:, : 2 * U].clamp_(0.0, 1.0)
                 g[:, 3 * U :].clamp_(0.0, 1.0)
@@ -151,7 +187,7 @@ class LSTMSequence(torch.autograd.Function):
         del k_f
         dh = dh_last.clone() if dh_last is not None else torch.zeros_like(h0)
         dc = dc_last.clone() if dc_last is not None else torch.zeros_like(c0)
-        rk_t = recurrent_kernel.t().contiguous()  # ~1.5x faster small matmuls than a strided view
+        step_mm = StepMatmul(recurrent_kernel.t(), B)  # packed (or contiguous) once, used T times
         for t in range(T - 1, -1, -1):
             if dH is not None:
                 dh.add_(dH[t])
@@ -160,7 +196,7 @@ class LSTMSequence(torch.autograd.Function):
             g[:, 3 * U :].mul_(dh)  # dz_o
             g[:, : 3 * U].view(B, 3, U).mul_(dc.unsqueeze(1))  # dz_i, dz_f, dz_c
             dc.mul_(C[t])  # dc for step t-1: dc_t * f_t
-            dh = torch.mm(g, rk_t)  # dh for step t-1
+            dh = step_mm(g)  # dh for step t-1
         dZ = G.view(T * B, 4 * U)
         d_x = d_h0 = d_c0 = d_kernel = d_rec = d_bias = None
         needs = ctx.needs_input_grad
@@ -203,9 +239,12 @@ class GRUSequence(torch.autograd.Function):
         S = torch.empty(T, B, 4 * U, **opts)
         H = torch.empty(T, B, U, **opts)
         h = h0
+        step_mm = StepMatmul(recurrent_kernel, B)
         for t in range(T):
             s, xp = S[t], Xp[t]
-            rh = torch.addmm(b_rec, h, recurrent_kernel) if b_rec is not None else torch.mm(h, recurrent_kernel)
+            rh = step_mm(h)
+            if b_rec is not None:
+                rh.add_(b_rec)
             zr = s[:, : 2 * U]
             torch.add(xp[:, : 2 * U], rh[:, : 2 * U], out=zr)
             _gate_(zr, gate)
@@ -236,7 +275,7 @@ class GRUSequence(torch.autograd.Function):
         T, B, F = x.shape
         U = recurrent_kernel.shape[0]
         dh = dh_last.clone() if dh_last is not None else torch.zeros_like(h0)
-        rk_t = recurrent_kernel.t().contiguous()
+        step_mm = StepMatmul(recurrent_kernel.t(), B)
         for t in range(T - 1, -1, -1):
             if dH is not None:
                 dh.add_(dH[t])
@@ -253,7 +292,7 @@ class GRUSequence(torch.autograd.Function):
             r.copy_(d_ar)
             rec_h.copy_(d_rec_h)
             hh.copy_(d_hh)
-            dh = torch.addmm(dh_direct, s[:, : 3 * U], rk_t)
+            dh = dh_direct.add_(step_mm(s[:, : 3 * U].contiguous()))
         needs = ctx.needs_input_grad
         d_x = d_h0 = d_kernel = d_rec = d_bias = None
         S2 = S.view(T * B, 4 * U)
