@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 
 from motionzoo import metrics
+from motionzoo._io import atomic_open
 
 __all__ = ["evaluate_models", "EvaluationReport", "score_motion", "GROUND_TRUTH"]
 
@@ -149,15 +149,8 @@ def _atomic_write(path: Path, write) -> None:
     """Write through a temporary file in the same folder and rename: never a half file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_open(path, "wb") as fh:
+        write(fh)
 
 
 @dataclass

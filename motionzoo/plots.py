@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -31,6 +30,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from motionzoo.evaluation import GROUND_TRUTH, EvaluationReport
+from motionzoo._io import atomic_path
 
 __all__ = ["plot_ijv_per_frame", "plot_ijv_per_joint", "plot_ijv_vs_energy", "save_figures",
            "animate_skeleton", "SEED_COLOR", "GENERATED_COLOR"]
@@ -343,14 +343,6 @@ def animate_skeleton(positions: np.ndarray, parents: Sequence[int], path: str | 
     anim = FuncAnimation(fig, draw, frames=frames, blit=False, cache_frame_data=False)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # through a temporary .gif in the same folder, renamed at the end: never a half file
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".gif", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=".gif") as tmp:  # PillowWriter picks the format by suffix
         anim.save(tmp, writer=PillowWriter(fps=fps / stride))
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path

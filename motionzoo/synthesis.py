@@ -32,13 +32,13 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any, Sequence
 
 import keras
 import numpy as np
 from keras import ops
+from motionzoo._io import atomic_open
 
 __all__ = ["generate", "save_npz", "load_npz", "MODES"]
 
@@ -344,15 +344,8 @@ def save_npz(
         data["cm_per_unit"] = np.float64(cm_per_unit)
 
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **data)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    with atomic_open(path, "wb") as fh:
+        np.savez(fh, **data)
     return path
 
 

@@ -31,6 +31,7 @@ from typing import Any, Mapping, Sequence
 import keras
 import numpy as np
 import yaml
+from motionzoo._io import atomic_open, atomic_path
 
 RUN_CONFIG = "config.yaml"
 BEST_MODEL = "model.keras"
@@ -120,16 +121,14 @@ class _RunState(keras.callbacks.Callback):
 
 
 def _write_json(path: Path, data: Mapping) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=float))
-    os.replace(tmp, path)
+    with atomic_open(path, "w") as handle:
+        handle.write(json.dumps(data, indent=2, default=float))
 
 
 def _save_model(model: keras.Model, path: Path) -> None:
     # Atomic: a crash or Ctrl-C mid-save must not destroy the previous checkpoint.
-    tmp = path.with_name(path.stem + ".tmp.keras")
-    model.save(tmp)
-    os.replace(tmp, path)
+    with atomic_path(path, suffix=".keras") as tmp:
+        model.save(tmp)
 
 
 class _AtomicCheckpoint(keras.callbacks.Callback):

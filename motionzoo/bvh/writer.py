@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from motionzoo.bvh.motion import Motion
+from motionzoo._io import atomic_open
 
 __all__ = ["write_bvh"]
 
@@ -39,19 +39,8 @@ def write_bvh(path: str | os.PathLike, motion: Motion, precision: int = 6) -> No
         raise ValueError(f"precision must be between 0 and 15 decimals, got {precision}")
     text = _format(motion, precision)
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_open(path, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(text)
 
 
 def _format(motion: Motion, precision: int) -> str:

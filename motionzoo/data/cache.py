@@ -19,12 +19,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from motionzoo._io import atomic_open
 
 CACHE_VERSION = 1
 
@@ -96,18 +96,9 @@ class PositionCache:
         path = self.path(key)
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=self.directory)
-            try:
-                with os.fdopen(fd, "wb") as f:
-                    np.savez(f, positions=positions,
-                             meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
-                os.replace(tmp, path)
-            except BaseException:
-                try:
-                    os.unlink(tmp)
-                except OSError:
-                    pass
-                raise
+            with atomic_open(path, "wb", suffix=".npz") as f:
+                np.savez(f, positions=positions,
+                         meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
         except OSError:
             return None  # a read-only cache must not stop training
         return path

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from motionzoo._io import atomic_open
 
 _FORMAT = "motionzoo.Normalizer/1"
 _BLOCK = 2048
@@ -235,9 +236,8 @@ class Normalizer:
     def save(self, path: str | os.PathLike) -> Path:
         """Write :meth:`to_dict` as JSON (atomically: temp file, then rename)."""
         path = Path(path)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=1))
-        os.replace(tmp, path)
+        with atomic_open(path, "w") as handle:
+            handle.write(json.dumps(self.to_dict(), indent=1))
         return path
 
     @classmethod
