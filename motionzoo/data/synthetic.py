@@ -175,6 +175,10 @@ def synthetic_channels(kind: str, n_frames: int, fps: float,
         v = np.clip(_smooth(rng, t, 30.0, 0.02, 0.06), 0.0, None)
         omega = _smooth(rng, t, 6.0, 0.02, 0.08)
     v = np.clip(v, 0.0, None)
+    if kind in ("walk", "run"):
+        # Curve around a capture stage of 2.5-4.5 m radius, as real takes must: a straight line
+        # would carry the root tens of metres away, unlike any mocap volume.
+        omega = omega + rng.choice([-1.0, 1.0]) * np.degrees(v.mean() / rng.uniform(250.0, 450.0))
     g = np.clip(v / 60.0, 0.0, 1.0)  # gait amplitude (0 standing, 1 walking)
     r = np.clip((v - 180.0) / 120.0, 0.0, 1.0)  # walk -> run blend
     cadence = np.where(v > 1e-6, 0.75 + 0.0028 * v, 0.0)  # gait cycles per second
