@@ -81,7 +81,7 @@ def test_options_and_errors():
     np.testing.assert_allclose(g.scale_, np.std(X))
     with pytest.raises(RuntimeError, match="not fitted"):
         Normalizer().transform(X)
-    with pytest.raises(ValueError, match="fitted on 2 features"):
+    with pytest.raises(ValueError, match="X has 5 features, but Normalizer is expecting 2"):
         Normalizer().fit(X).transform(np.zeros((3, 5)))
 
 
@@ -126,3 +126,42 @@ def test_check_is_fitted_and_the_not_fitted_error():
             n.transform(np.zeros((2, 3)))
     check_is_fitted(n.fit(np.ones((2, 3))))
     check_is_fitted(Normalizer.from_dict(n.to_dict()))
+
+
+def test_passes_scikit_learns_check_estimator():
+    """Issue 21 #25: all of sklearn's estimator checks pass (NaN/inf, empty, 1-D, complex,
+    sparse, feature count, all-zero weights); only checks needing absent libraries may skip."""
+    from sklearn.utils.estimator_checks import check_estimator
+
+    results = check_estimator(Normalizer(), on_fail=None)
+    failed = [(r["check_name"], str(r["exception"])[:200]) for r in results if r["status"] == "failed"]
+    assert failed == []
+    assert sum(r["status"] == "passed" for r in results) >= 50
+
+
+@pytest.mark.parametrize("bad, match", [
+    (np.array([[1.0, np.nan]]), "NaN"),
+    (np.array([[1.0, np.inf]]), "infinity"),
+    (np.zeros((0, 3)), "0 sample"),
+    (np.array([1.0, 2.0]), "Expected 2D array"),
+    (np.array([[1 + 2j, 0j]]), "Complex data not supported"),
+])
+def test_fit_refuses_bad_input_with_a_clear_message(bad, match):
+    with pytest.raises(ValueError, match=match):
+        Normalizer().fit(bad)
+
+
+def test_transform_checks_the_feature_count_and_3d_windows_still_work():
+    x = np.arange(24, dtype=np.float32).reshape(2, 3, 4)        # (N, T, F) windows
+    n = Normalizer().fit(x)
+    out = n.transform(x)
+    assert out.dtype == np.float32 and out.shape == (2, 3, 4)
+    np.testing.assert_allclose(n.inverse_transform(out), x, atol=1e-5)
+    with pytest.raises(ValueError, match="X has 3 features, but Normalizer is expecting 4"):
+        n.transform(x[..., :3])
+    with pytest.raises(ValueError, match="X has 3 features, but Normalizer is expecting 4"):
+        n.partial_fit(x[..., :3])
+    with pytest.raises(ValueError, match="zero for every sample"):
+        Normalizer().fit(x[0], sample_weight=np.zeros(3))
+    # a diverged model's output may come back as NaN: inverse_transform passes it on
+    assert np.isnan(n.inverse_transform(np.full((1, 4), np.nan))).all()

@@ -16,12 +16,20 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.exceptions import NotFittedError
-from sklearn.utils.validation import check_is_fitted
+from sklearn.utils.validation import check_array, check_is_fitted
 
 from motionzoo._io import atomic_open
 
 _FORMAT = "motionzoo.Normalizer/1"
 _BLOCK = 2048
+
+
+def _validated(X: Any, *, ensure_all_finite: bool) -> np.ndarray:
+    """X as a dense real array (..., n_features) with at least one sample, checked as scikit-learn
+    checks its estimators' input (sparse, complex, 1-D, empty and, in fit, NaN/inf are refused)."""
+    return check_array(X, accept_sparse=False, dtype=None, ensure_all_finite=ensure_all_finite,
+                       allow_nd=True, ensure_2d=True, input_name="X", estimator="Normalizer",
+                       copy=False)
 
 
 class NormalizerNotFittedError(NotFittedError, RuntimeError):
@@ -92,9 +100,10 @@ class Normalizer(TransformerMixin, BaseEstimator):
         Chunks are merged exactly (Chan et al.'s pairwise update in float64),
         so fitting in chunks equals fitting on their concatenation.
         """
-        X = np.asarray(X)
-        if X.ndim < 1 or X.shape[-1] == 0:
-            raise ValueError(f"Normalizer.fit expects an array (..., n_features); got shape {X.shape}")
+        X = _validated(X, ensure_all_finite=True)
+        if self._fitted_any() and X.shape[-1] != self._mean64.shape[0]:
+            raise ValueError(f"X has {X.shape[-1]} features, but Normalizer is expecting "
+                             f"{self._mean64.shape[0]} features as input (shape {X.shape})")
         X2 = X.reshape(-1, X.shape[-1])
         if sample_weight is None:
             w = None
@@ -102,8 +111,10 @@ class Normalizer(TransformerMixin, BaseEstimator):
             w = np.asarray(sample_weight, dtype=np.float64).reshape(-1)
             if w.shape[0] != X2.shape[0]:
                 raise ValueError(f"sample_weight has {w.shape[0]} entries; X has {X2.shape[0]} samples")
-            if (w < 0).any():
-                raise ValueError("sample_weight must be >= 0")
+            if not np.isfinite(w).all() or (w < 0).any():
+                raise ValueError("sample_weight must be finite and >= 0")
+            if not self._fitted_any() and not (w > 0).any():
+                raise ValueError("sample_weight is zero for every sample: nothing to fit on")
         # blocks small enough for the float64 temporaries to stay in cache
         for b in range(0, X2.shape[0], _BLOCK):
             self._update(X2[b:b + _BLOCK], None if w is None else w[b:b + _BLOCK])
@@ -171,15 +182,24 @@ class Normalizer(TransformerMixin, BaseEstimator):
     def __sklearn_is_fitted__(self) -> bool:
         return self.fitted
 
-    def _check(self, X: np.ndarray) -> None:
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.three_d_array = True  # windows (N, T, 3J) are normalised per feature too
+        return tags
+
+    def _check(self, X: Any, ensure_all_finite: bool = False) -> np.ndarray:
         try:
             check_is_fitted(self)
         except NotFittedError:
             raise NormalizerNotFittedError("this Normalizer is not fitted yet: call fit(X) on the "
                                            "training data first") from None
+        # data going in must be finite; a model's output coming back may not be, and
+        # generation reports that itself (GenerationDiverged)
+        X = _validated(X, ensure_all_finite=ensure_all_finite)
         if X.shape[-1] != self.n_features_in_:
-            raise ValueError(f"Normalizer was fitted on {self.n_features_in_} features; "
-                             f"got an array with {X.shape[-1]} (shape {X.shape})")
+            raise ValueError(f"X has {X.shape[-1]} features, but Normalizer is expecting "
+                             f"{self.n_features_in_} features as input (shape {X.shape})")
+        return X
 
     def _dtype(self, X: np.ndarray) -> np.dtype:
         return X.dtype if np.issubdtype(X.dtype, np.floating) else np.dtype(np.float64)
@@ -191,8 +211,7 @@ class Normalizer(TransformerMixin, BaseEstimator):
             X: array (..., n_features).
             copy: when False and X is a writable float array, normalise it in place.
         """
-        X = np.asarray(X)
-        self._check(X)
+        X = self._check(X, ensure_all_finite=True)
         dt = self._dtype(X)
         out = X.astype(dt, copy=copy) if (copy or X.dtype != dt) else X
         out -= self.mean_.astype(dt)
@@ -201,8 +220,7 @@ class Normalizer(TransformerMixin, BaseEstimator):
 
     def inverse_transform(self, X: np.ndarray, copy: bool = True) -> np.ndarray:
         """Undo :meth:`transform`: ``X * scale_ + mean_``."""
-        X = np.asarray(X)
-        self._check(X)
+        X = self._check(X)
         dt = self._dtype(X)
         out = X.astype(dt, copy=copy) if (copy or X.dtype != dt) else X
         out *= self.scale_.astype(dt)
