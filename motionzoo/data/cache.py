@@ -4,8 +4,9 @@ Each entry is an ``.npz`` holding one file's float32 positions (F, J, 3), its
 skeleton and frame time, keyed by the BLAKE2b hash of the file's bytes plus the
 reading options. A changed file therefore hashes to a new key and is re-read.
 Entries are written atomically (temporary file, then ``os.replace``) and carry a
-checksum of their positions: a corrupt or truncated entry is detected, removed
-and rebuilt, never returned.
+checksum of the whole entry (positions, skeleton, frame time, shape and key): a
+corrupt or truncated entry, or one whose metadata was changed, is detected,
+removed and rebuilt, never returned.
 
 The cache directory is ``cache_dir`` when given, else ``$MOTIONZOO_CACHE_DIR``,
 else ``~/.cache/motionzoo``.
@@ -36,7 +37,7 @@ import numpy as np
 
 from motionzoo._io import atomic_open
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2   # 2: the checksum covers the metadata too
 
 
 def default_cache_dir() -> Path:
@@ -50,8 +51,12 @@ def file_digest(data: bytes) -> str:
     return hashlib.blake2b(data, digest_size=32).hexdigest()
 
 
-def _array_digest(a: np.ndarray) -> str:
-    return hashlib.blake2b(np.ascontiguousarray(a).tobytes(), digest_size=16).hexdigest()
+def _entry_digest(positions: np.ndarray, meta: dict[str, Any]) -> str:
+    """Checksum of the positions' bytes and of every metadata field but the checksum itself."""
+    h = hashlib.blake2b(np.ascontiguousarray(positions).tobytes(), digest_size=16)
+    fields = {k: v for k, v in meta.items() if k != "checksum"}
+    h.update(json.dumps(fields, sort_keys=True).encode())
+    return h.hexdigest()
 
 
 def _check_entry(positions: np.ndarray, meta: dict[str, Any]) -> None:
@@ -104,7 +109,7 @@ class PositionCache:
                 raise ValueError("version or key mismatch")
             if list(positions.shape) != meta["shape"] or positions.dtype != np.float32:
                 raise ValueError("shape or dtype mismatch")
-            if _array_digest(positions) != meta["checksum"]:
+            if _entry_digest(positions, meta) != meta["checksum"]:
                 raise ValueError("checksum mismatch")
             _check_entry(positions, meta)
         except (OSError, ValueError, KeyError, TypeError, IndexError, EOFError,
@@ -122,7 +127,8 @@ class PositionCache:
         """Write an entry atomically; returns its path, or None if the directory is unwritable."""
         positions = np.ascontiguousarray(positions, dtype=np.float32)
         meta = {"version": CACHE_VERSION, "key": key, "shape": list(positions.shape),
-                "checksum": _array_digest(positions), "skeleton": skeleton, "frame_time": frame_time}
+                "skeleton": skeleton, "frame_time": frame_time}
+        meta["checksum"] = _entry_digest(positions, meta)
         path = self.path(key)
         try:
             self.directory.mkdir(mode=0o700, parents=True, exist_ok=True)
