@@ -51,6 +51,8 @@ from typing import Any, Callable, Mapping
 import keras
 import yaml
 
+from motionzoo.models.config_values import check_config_values
+
 
 def _zoo_config_dir():
     """``motionzoo/zoo_configs/``, the package data every install carries (a ``Path`` for a
@@ -318,9 +320,12 @@ def _load_config(source: str | Path | Mapping) -> dict:
         path = Path(source) if isinstance(source, (str, os.PathLike)) else source
         where = str(path)
         try:
-            cfg = yaml.safe_load(path.read_text())
+            cfg = yaml.safe_load(path.read_text(encoding="utf-8"))
         except FileNotFoundError as error:
             raise ConfigError(f"config file {path} does not exist") from error
+        except UnicodeDecodeError as error:
+            raise ConfigError(f"{path}: not a text file (byte {error.start} is not UTF-8); a "
+                              "config is a YAML text file") from None
         except yaml.YAMLError as error:
             raise ConfigError(f"{path}: not valid YAML: {error}") from error
         if not isinstance(cfg, dict):
@@ -390,6 +395,7 @@ def resolve_config(name_or_config: str | Path | Mapping) -> dict:
         known = ", ".join(sorted(_BUILDERS))
         raise ConfigError(f"config {cfg['name']!r}: builder {cfg['builder']!r} is not "
                           f"registered; builders: {known}")
+    check_config_values(cfg, "config dict" if isinstance(name_or_config, Mapping) else str(name_or_config))
     return cfg
 
 
@@ -429,6 +435,9 @@ def apply_overrides(config: dict, overrides: Mapping[str, Any]) -> dict:
             cfg.setdefault("generation", {})[key] = value
         else:
             cfg["data"][key] = value
+    if overrides:
+        given = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
+        check_config_values(cfg, f"override{'s' if len(overrides) > 1 else ''} {given}")
     return cfg
 
 

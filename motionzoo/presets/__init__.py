@@ -25,6 +25,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -92,7 +93,50 @@ def _read_card(directory: Path) -> dict:
     for key in ("name", "config", "conventions", "input_dim", "weights", "licence"):
         if key not in card:
             raise PresetError(f"{path}: the card has no {key!r} field")
+    _check_card_values(card, path)
     return card
+
+
+def _check_card_values(card: Mapping, path: Path) -> None:
+    """A copied or edited card gets the config checks a zoo YAML gets, and its conventions'
+    numbers are checked, before anything is built (``fps: -5``, ``units: 999999``)."""
+    from motionzoo.models.config_values import check_config_values
+    from motionzoo.models.registry import ConfigError
+
+    if not isinstance(card["config"], Mapping) or not isinstance(card["conventions"], Mapping):
+        raise PresetError(f"{path}: fields 'config' and 'conventions' must be mappings")
+    try:
+        check_config_values(card["config"], f"{path}: config")
+    except ConfigError as error:
+        raise PresetError(str(error)) from None
+    dim = card["input_dim"]
+    if isinstance(dim, bool) or not isinstance(dim, int) or dim < 3 or dim % 3:
+        raise PresetError(f"{path}: input_dim: expected a whole multiple of 3 (3 x joints), "
+                          f"found {dim!r}")
+    conventions = card["conventions"]
+    for key in ("fps", "window", "cm_per_unit"):
+        value = conventions.get(key)
+        if value is None and key == "cm_per_unit":
+            continue  # units unknown: figures are reported in the data's units
+        number = value if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+        whole = key != "window" or float(number).is_integer()
+        if not (math.isfinite(number) and number > 0 and whole):
+            want = "a whole number >= 1" if key == "window" else "a finite number > 0"
+            raise PresetError(f"{path}: conventions.{key}: expected {want}, found {value!r}")
+
+
+def _check_weight_count(card: Mapping, weights: Sequence[np.ndarray], path: Path) -> None:
+    """Refuse an architecture far bigger than the shipped weights before building it: every
+    recurrent layer holds at least units x units recurrent weights."""
+    arch = card["config"].get("architecture", {})
+    units = arch.get("units", 0)
+    sizes = list(units) if isinstance(units, (list, tuple)) else [units] * int(arch.get("layers", 1))
+    needed = sum(int(u) * int(u) for u in sizes)
+    held = int(sum(w.size for w in weights))
+    if needed > held:
+        raise PresetError(f"{path}: the card's architecture (units {units!r}, {len(sizes)} layers) "
+                          f"needs at least {needed:,} weights; {path.parent / WEIGHTS} holds "
+                          f"{held:,}: the card does not describe these weights")
 
 
 def preset_card(name_or_dir: str | os.PathLike) -> dict:
@@ -152,6 +196,7 @@ def load_preset(name_or_dir: str | os.PathLike, *, quiet: bool = False) -> Any:
             weights = [arrays[f"w{i:03d}"] for i in range(len(arrays.files))]
     except Exception as error:  # noqa: BLE001 - name the file whatever numpy raises
         raise PresetError(f"{path}: cannot be read as the preset's weights ({error})") from None
+    _check_weight_count(card, weights, path.parent / CARD)
     model = build(card["config"], input_dim=int(card["input_dim"]), compile=True)
     expected = [tuple(w.shape) for w in model.get_weights()]
     got = [tuple(w.shape) for w in weights]
