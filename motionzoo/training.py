@@ -24,7 +24,11 @@ Guarantees:
 - Only one training writes a run directory at a time (an exclusive ``flock`` on ``.lock``,
   released on any exit; a lock left by a dead process is not held and is taken over).
 - Training into a directory that already holds a trained run is refused unless
-  ``resume=True`` (continue it) or ``overwrite=True`` (replace it).
+  ``resume=True`` (continue it) or ``overwrite=True`` (replace it). ``overwrite`` checks the
+  model, config, overrides, data and options first, then builds the new run in a staging
+  folder beside the old one (``.<name>.new-<pid>``) and swaps it in when its first epoch has
+  finished; until then the old run is intact whatever fails (an error, Ctrl-C, a NaN loss).
+  Other files in the directory (notes, evaluation outputs) are kept.
 - ``resume=True`` continues with the run's own settings, normaliser and split, and refuses
   settings that differ from the run's (a different model, overrides, data, seed, split or
   cm_per_unit), naming each difference; ``epochs`` and ``patience`` may change.
@@ -74,11 +78,13 @@ SKELETON = "skeleton.bvh"
 HISTORY = "history.csv"
 STATE = "state.json"
 METRICS = "metrics.json"
+SPLITS = "splits.json"
 LOCK = ".lock"
 SYNTHETIC_DATA = "synthetic_data"
 #: Files that make a directory a trained run (training into it needs resume or overwrite).
 _TRAINED_FILES = (BEST_MODEL, LAST_MODEL, STATE, METRICS)
-_RUN_FILES = (RUN_CONFIG, BEST_MODEL, LAST_MODEL, NORMALIZER, SKELETON, HISTORY, STATE, METRICS)
+_RUN_FILES = (RUN_CONFIG, BEST_MODEL, LAST_MODEL, NORMALIZER, SKELETON, HISTORY, STATE, METRICS,
+              SPLITS)
 _DEFAULT_EPOCHS = 100
 _DEFAULT_PATIENCE = 5
 
@@ -276,10 +282,11 @@ class _HistoryCSV(keras.callbacks.Callback):
     epoch's logs; a value an epoch does not log is left empty (read back as NaN).
     """
 
-    def __init__(self, path: Path, append: bool = False):
+    def __init__(self, path: Path, append: bool = False, place: "_Place | None" = None):
         super().__init__()
         self.path = Path(path)
         self.append = bool(append)
+        self.place = place   # while --overwrite stages the new run: write into the staging folder
         self._header: list[str] | None = None
         self._rows: list[list[str]] = []
 
@@ -302,7 +309,8 @@ class _HistoryCSV(keras.callbacks.Callback):
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(self._header)
         writer.writerows(self._rows)
-        with atomic_open(self.path, "w", newline="", encoding="utf-8") as handle:
+        path = self.path if self.place is None else self.place.directory / self.path.name
+        with atomic_open(path, "w", newline="", encoding="utf-8") as handle:
             handle.write(buffer.getvalue())
 
 
@@ -318,12 +326,14 @@ class _Checkpoint(keras.callbacks.Callback):
 
     Runs after the history, so ``state.json``, written last, only ever names an epoch whose
     checkpoint and history row are already on disk. Also stops training on a NaN loss.
+    While ``--overwrite`` builds the new run in a staging folder (``place``), the first good
+    epoch swaps it into the run directory before its checkpoints are written there.
     """
 
     def __init__(self, directory: Path, monitor: str, epochs_done: int, best: float,
-                 best_epoch: int):
+                 best_epoch: int, place: "_Place | None" = None):
         super().__init__()
-        self.directory, self.monitor = directory, monitor
+        self.directory, self.monitor, self.place = directory, monitor, place
         self.epochs_done, self.best, self.best_epoch = epochs_done, best, best_epoch
         self.nan = False
         self.in_epoch = False
@@ -343,6 +353,8 @@ class _Checkpoint(keras.callbacks.Callback):
         value = logs.get(self.monitor, logs.get("loss"))
         if self.nan or value is None or not math.isfinite(float(value)):
             return
+        if self.place is not None and self.place.pending:
+            self.place.swap_in()   # the first good epoch: the new run replaces the old one
         if float(value) < self.best:
             self.best, self.best_epoch = float(value), epoch
             _save_model(self.model, self.directory / BEST_MODEL)
@@ -405,6 +417,80 @@ def check_writable(directory: Path) -> Path:
     return directory
 
 
+# ------------------------------------------------------------------ where a run is written
+class _Place:
+    """Where a training writes its run files: the run directory itself, or, while
+    ``overwrite=True`` replaces a run, a staging folder beside it.
+
+    The staging folder (``.<name>.new-<pid>`` next to the run directory, or inside it when its
+    parent is not writable) receives the new run's files (config, normaliser, skeleton,
+    synthetic data, the first history row). :meth:`swap_in` moves them into the run directory
+    when the first epoch has finished well, just before its checkpoints are written; until then
+    the old run is untouched whatever fails (a bad option, Ctrl-C, an exception, a NaN loss), and
+    :meth:`discard` removes the staging folder. Files of the directory that are not run files
+    (notes, evaluation outputs, the lock) stay where they are.
+    """
+
+    def __init__(self, final: Path, staging: Path | None = None):
+        self.final, self.staging = Path(final), staging
+
+    @classmethod
+    def for_new_run(cls, directory: Path, overwrite: bool) -> "_Place":
+        """Stage the new run when ``overwrite`` would replace run files already in ``directory``."""
+        directory = Path(directory)
+        if not overwrite or not any(os.path.lexists(directory / n)
+                                    for n in (*_RUN_FILES, SYNTHETIC_DATA)):
+            return cls(directory)
+        for stale in (*directory.parent.glob(f".{directory.name}.new-*"),
+                      *directory.parent.glob(f".{directory.name}.old-*"),
+                      *directory.glob(".new-run-*"), *directory.glob(".old-run-*")):
+            # a killed earlier overwrite: this process holds the directory's lock, so no one
+            # else is staging into it
+            shutil.rmtree(stale, ignore_errors=True)
+        for staging in (directory.parent / f".{directory.name}.new-{os.getpid()}",
+                        directory / f".new-run-{os.getpid()}"):
+            try:
+                staging.mkdir()
+                return cls(directory, staging)
+            except OSError as error:
+                failure = error
+        raise RunError(f"cannot stage the new run beside {directory} ({failure.strerror or failure}); "
+                       f"the previous run was left as it is")
+
+    @property
+    def directory(self) -> Path:
+        """Where files are written now."""
+        return self.staging if self.staging is not None else self.final
+
+    @property
+    def pending(self) -> bool:
+        """True while the new run is staged and the old one still in place."""
+        return self.staging is not None
+
+    def swap_in(self) -> None:
+        """Replace the old run's files by the staged ones (each move is an atomic rename)."""
+        staging = self.staging
+        if staging is None:
+            return
+        staged = sorted(p.name for p in staging.iterdir())
+        trash = staging.with_name(staging.name.replace("new-", "old-", 1))
+        trash.mkdir(exist_ok=True)
+        for name in dict.fromkeys((*_RUN_FILES, SYNTHETIC_DATA, *staged)):
+            if os.path.lexists(self.final / name):
+                os.replace(self.final / name, trash / name)
+        for name in staged:
+            os.replace(staging / name, self.final / name)
+        staging.rmdir()
+        self.staging = None
+        shutil.rmtree(trash, ignore_errors=True)
+
+    def discard(self) -> None:
+        """Remove the staged files: the old run stays as it was."""
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+
+
 # ------------------------------------------------------------------ data and settings
 def _absolute(item: Any) -> str:
     return str(Path(item).expanduser().resolve())
@@ -433,16 +519,20 @@ def _describe(fp: Mapping) -> str:
     return f"{fp.get('files')} files, {fp.get('bytes')} bytes, hash {str(fp.get('blake2b'))[:12]}"
 
 
-def _data_source(data: Any, synthetic: bool, directory: Path, seed: int) -> tuple[Any, dict]:
+def _data_source(data: Any, synthetic: bool, place: _Place, seed: int) -> tuple[Any, dict]:
+    """``(source to read now, what config.yaml records)``: the recorded synthetic paths are the
+    run directory's, also while the run is staged elsewhere."""
     if synthetic:
         from motionzoo.datasets import make_synthetic
 
-        data_dir = directory / SYNTHETIC_DATA
+        data_dir = place.directory / SYNTHETIC_DATA
         paths = sorted(data_dir.glob("*.bvh")) if data_dir.is_dir() else []
         if not paths:
             paths = make_synthetic(data_dir, seed=seed)
         source = [_absolute(p) for p in paths]
-        return source, {"synthetic": True, "data": _absolute(data_dir),
+        final_dir = Path(_absolute(place.final)) / SYNTHETIC_DATA
+        return source, {"synthetic": True, "data": str(final_dir),
+                        "source": [str(final_dir / Path(p).name) for p in paths],
                         "fingerprint": data_fingerprint(source)}
     if data is None:
         raise RunError("no training data: pass data= (BVH files or a directory) or synthetic=True")
@@ -452,7 +542,8 @@ def _data_source(data: Any, synthetic: bool, directory: Path, seed: int) -> tupl
             raise RunError(f"training data {item} does not exist")
     items = [_absolute(i) for i in items]
     source = items if len(items) > 1 else items[0]
-    return source, {"synthetic": False, "data": items, "fingerprint": data_fingerprint(source)}
+    return source, {"synthetic": False, "data": items, "source": source,
+                    "fingerprint": data_fingerprint(source)}
 
 
 def _run_source(directory: Path, training: Mapping) -> Any:
@@ -756,14 +847,12 @@ def _resume_differences(directory: Path, config: Mapping, training: Mapping, *, 
     return diffs
 
 
-def _clear_run(directory: Path) -> None:
-    for name in _RUN_FILES:
-        (directory / name).unlink(missing_ok=True)
-    shutil.rmtree(directory / SYNTHETIC_DATA, ignore_errors=True)
-
-
 def _interrupted(directory: Path, epochs_done: int, best_epoch: int | None, *, started: bool,
-                 in_epoch: bool) -> TrainingInterrupted:
+                 in_epoch: bool, previous_kept: bool = False) -> TrainingInterrupted:
+    if previous_kept:   # --overwrite had not swapped the new run in yet
+        return TrainingInterrupted(f"interrupted before the first epoch of the new run finished: "
+                                   f"{directory} still holds the previous run, unchanged",
+                                   directory, epochs_done, False)
     if not started:
         return TrainingInterrupted(f"interrupted before training started: nothing new was saved "
                                    f"in {directory}", directory, epochs_done,
@@ -915,6 +1004,8 @@ class _Plan:
         normalizer: a resumed run's fitted Normalizer (None: fit one on the training split).
         epochs_done: epochs already finished (resume).
         state: the resumed run's ``state.json`` (None for a new run).
+        place: where the run's files are written (a staging folder while ``overwrite``
+            replaces a run; see :class:`_Place`).
     """
 
     config: dict
@@ -925,6 +1016,7 @@ class _Plan:
     normalizer: Any = None
     epochs_done: int = 0
     state: dict | None = None
+    place: _Place | None = None
 
 
 def _check_model_argument(model: Any) -> None:
@@ -941,13 +1033,15 @@ def _check_model_argument(model: Any) -> None:
 
 def _plan_new(model: Any, directory: Path, *, data, synthetic, epochs, patience, overwrite,
               overrides, seed, cm_per_unit, val, test, by, joints) -> _Plan:
-    """Resolve the config and settings of a new run (clearing the directory for ``overwrite``)."""
+    """Resolve the config and settings of a new run.
+
+    Everything is checked before anything is written: with ``overwrite`` the new run is staged
+    beside the old one (:class:`_Place`), which stays intact until the first epoch finishes.
+    """
     found = [n for n in _TRAINED_FILES if (directory / n).exists()]
     if found and not overwrite:
         raise RunError(f"{directory} already holds a trained run ({', '.join(found)}); "
                        f"pass --resume to continue it or --overwrite to replace it")
-    if overwrite:
-        _clear_run(directory)
     if model is None:
         raise RunError("train_run: pass the model (a zoo name, YAML path or config)")
     _check_model_argument(model)
@@ -958,13 +1052,23 @@ def _plan_new(model: Any, directory: Path, *, data, synthetic, epochs, patience,
     epochs = int(epochs if epochs is not None else _DEFAULT_EPOCHS)
     patience = int(patience if patience is not None else _DEFAULT_PATIENCE)
     seed = int(seed if seed is not None else 0)
-    source, data_info = _data_source(data, synthetic, directory, seed)
+    if by not in (None, "window", "file"):
+        raise RunError(f"by (--split-by) must be 'window' or 'file', found {by!r}")
+    if not synthetic:   # checks the data (and writes nothing) before the run is staged
+        source, data_info = _data_source(data, False, _Place(directory), seed)
+    place = _Place.for_new_run(directory, overwrite)
+    if synthetic:
+        try:
+            source, data_info = _data_source(data, True, place, seed)
+        except BaseException:
+            place.discard()
+            raise
     training = {"source": source, "seed": seed, "val": val, "test": test,
                 "by": by or "window", "joints": joints,
                 # unknown unless given; the synthetic data are in cm
                 "cm_per_unit": 1.0 if cm_per_unit is None and synthetic else cm_per_unit,
                 "epochs": epochs, "patience": patience, "overrides": overrides, **data_info}
-    return _Plan(config, training, source, epochs, patience)
+    return _Plan(config, training, source, epochs, patience, place=place)
 
 
 def _plan_resume(model: Any, directory: Path, *, data, synthetic, epochs, patience, overrides,
@@ -1002,7 +1106,7 @@ def _plan_resume(model: Any, directory: Path, *, data, synthetic, epochs, patien
                        f"(refitting it would change the units the model was trained in)")
     normalizer = _load_normalizer(directory / NORMALIZER)
     return _Plan(config, training, source, epochs, patience, normalizer,
-                 int(state["epochs_done"]), state)
+                 int(state["epochs_done"]), state, _Place(directory))
 
 
 def _plan_splits(plan: _Plan, verbose: Any = "auto"):
@@ -1028,7 +1132,9 @@ def _plan_splits(plan: _Plan, verbose: Any = "auto"):
 def _start_run(directory: Path, plan: _Plan, train_ds: Any,
                windows: dict) -> tuple[keras.Model, list[dict]]:
     """Step 3 of a new run: build the model and write the run's artefacts (normaliser,
-    skeleton, config.yaml) before the first epoch."""
+    skeleton, config.yaml, splits.json) before the first epoch, into the run's place (the
+    staging folder while ``overwrite`` replaces a run)."""
+    directory = plan.place.directory if plan.place is not None else directory
     # the run's seed also fixes the initial weights and the training schemes' noise
     keras.utils.set_random_seed(int(plan.training.get("seed") or 0))
     net = build(plan.config, dataset=train_ds)
@@ -1126,11 +1232,12 @@ def _fit_callbacks(directory: Path, plan: _Plan, *, resume: bool, monitor: str, 
                                       seed={**progress, "weights": seed_weights})
     checkpoint = _Checkpoint(directory, monitor, plan.epochs_done,
                              progress["best"] if progress["best"] is not None else math.inf,
-                             progress["best_epoch"] if progress["best_epoch"] is not None else -1)
+                             progress["best_epoch"] if progress["best_epoch"] is not None else -1,
+                             place=plan.place)
     fit_callbacks += [
         TrainingSchedule(),
         stopper,
-        _HistoryCSV(directory / HISTORY, append=resume),
+        _HistoryCSV(directory / HISTORY, append=resume, place=plan.place),
         checkpoint,  # after the history: state.json is the last write of an epoch
     ]
     if time_budget is not None:
@@ -1148,8 +1255,11 @@ def _finish_run(directory: Path, plan: _Plan, net: keras.Model, train_ds: Any, *
                 stopper: Any, checkpoint: _Checkpoint) -> Run:
     """Step 6: refuse a diverged run, else write metrics.json and the final state.json."""
     epochs_done = checkpoint.epochs_done
+    kept_previous = plan.place is not None and plan.place.pending
     if checkpoint.nan:
-        if epochs_done and (directory / LAST_MODEL).is_file():
+        if kept_previous:
+            saved = f"no epoch finished, so {directory} still holds the previous run, unchanged"
+        elif epochs_done and (directory / LAST_MODEL).is_file():
             saved = (f"the last good checkpoint is {directory / LAST_MODEL} (epoch "
                      f"{epochs_done})")
         else:
@@ -1158,6 +1268,9 @@ def _finish_run(directory: Path, plan: _Plan, net: keras.Model, train_ds: Any, *
                                f"or infinite in epoch {epochs_done + 1}. Lower the learning "
                                f"rate (learning_rate=...) or check the data for huge values; "
                                f"{saved}")
+    if kept_previous:
+        raise RunError(f"training of {plan.config['name']} stopped before its first epoch finished: "
+                       f"nothing was saved, and {directory} still holds the previous run, unchanged")
     # model.keras was written by the checkpoint whenever the monitor improved, so it already is
     # the best of the whole run; the weights EarlyStopping restored into `net` are the same.
     history = _read_history(directory / HISTORY)
@@ -1180,60 +1293,66 @@ def _train_locked(model, directory: Path, handshake: "_Handshake", *, resume, ov
     started, checkpoint, progress = False, None, {"best": None, "best_epoch": None}
     here = distributed.world()
     try:
-        if resume:
-            plan = _plan_resume(model, directory, **settings)
-        else:
-            plan = _plan_new(model, directory, overwrite=overwrite, **settings)
-        # Keras' meaning (0 silent, 1 bars, 2 a line per epoch); never bars into a file
-        fit_verbose = resolve_verbose(verbose)
-        train_ds, val_ds, _, windows = _plan_splits(
-            plan, verbose if verbose == "auto" else fit_verbose)   # "auto": a bar for long reads
-        net, history = (_continue_run if resume else _start_run)(directory, plan, train_ds, windows)
-        quality = _motion_quality(val_ds, quality_frames, quality_seeds)
-        monitor = _choose_monitor(net, val_ds, quality)
-        progress = _progress(plan.state, history, plan.epochs_done, monitor) if resume else \
-            {"best": None, "best_epoch": None, "wait": 0}
-        if not net.trainable_weights:
-            # nothing to learn (zero_velocity); one epoch records the figures
-            plan.epochs = plan.epochs_done + 1
-        if resume:
-            reason = _nothing_to_train(plan, progress, monitor)
-            if reason is not None:
-                print(f"motionzoo: nothing to train in {directory}: {reason}")
-                handshake.send({"done": reason})
-                return load_run(directory)
-        if here.size > 1 and not net.trainable_weights:
-            raise RunError(f"{plan.config['name']} has no weights to train; run it in one process "
-                           f"(without --devices / torchrun)")
-        fit_callbacks, stopper, checkpoint = _fit_callbacks(
-            directory, plan, resume=resume, monitor=monitor, progress=progress, quality=quality,
-            time_budget=time_budget, callbacks=callbacks)
-        if here.size > 1:
-            handshake.send(_plan_message(plan, net, train_ds, windows, monitor, progress, stopper))
-            _reseed_for_rank(plan, here)
-            train_ds = train_ds.sharded(here.rank, here.size)
-        started = True
-        with distributed.peer_errors(f"{directory / LAST_MODEL} holds the last finished epoch; "
-                                     f"continue with --resume"):
-            net.fit(train_ds, validation_data=val_ds if val_ds is not None and val_ds.n_windows
-                    else None, epochs=plan.epochs, initial_epoch=plan.epochs_done,
-                    callbacks=fit_callbacks, verbose=fit_verbose)
-    except BaseException as error:
-        handshake.fail(error)   # the other processes wait for the plan: tell them why not
-        if not isinstance(error, KeyboardInterrupt):
-            raise
-        interrupt = error
-        if isinstance(interrupt, TrainingInterrupted):
-            raise
-        if checkpoint is not None:
-            done, best_epoch = checkpoint.epochs_done, checkpoint.best_epoch
-        else:
-            done, best_epoch = (plan.epochs_done if plan is not None else 0), progress.get("best_epoch")
-        raise _interrupted(directory, done, best_epoch if best_epoch is not None and best_epoch >= 0
-                           else None, started=started,
-                           in_epoch=checkpoint is not None and checkpoint.in_epoch) from None
-    return _finish_run(directory, plan, net, train_ds, resume=resume, stopper=stopper,
-                       checkpoint=checkpoint)
+        try:
+            if resume:
+                plan = _plan_resume(model, directory, **settings)
+            else:
+                plan = _plan_new(model, directory, overwrite=overwrite, **settings)
+            # Keras' meaning (0 silent, 1 bars, 2 a line per epoch); never bars into a file
+            fit_verbose = resolve_verbose(verbose)
+            train_ds, val_ds, _, windows = _plan_splits(
+                plan, verbose if verbose == "auto" else fit_verbose)   # "auto": a bar for long reads
+            net, history = (_continue_run if resume else _start_run)(directory, plan, train_ds, windows)
+            quality = _motion_quality(val_ds, quality_frames, quality_seeds)
+            monitor = _choose_monitor(net, val_ds, quality)
+            progress = _progress(plan.state, history, plan.epochs_done, monitor) if resume else \
+                {"best": None, "best_epoch": None, "wait": 0}
+            if not net.trainable_weights:
+                # nothing to learn (zero_velocity); one epoch records the figures
+                plan.epochs = plan.epochs_done + 1
+            if resume:
+                reason = _nothing_to_train(plan, progress, monitor)
+                if reason is not None:
+                    print(f"motionzoo: nothing to train in {directory}: {reason}")
+                    handshake.send({"done": reason})
+                    return load_run(directory)
+            if here.size > 1 and not net.trainable_weights:
+                raise RunError(f"{plan.config['name']} has no weights to train; run it in one process "
+                               f"(without --devices / torchrun)")
+            fit_callbacks, stopper, checkpoint = _fit_callbacks(
+                directory, plan, resume=resume, monitor=monitor, progress=progress, quality=quality,
+                time_budget=time_budget, callbacks=callbacks)
+            if here.size > 1:
+                handshake.send(_plan_message(plan, net, train_ds, windows, monitor, progress, stopper))
+                _reseed_for_rank(plan, here)
+                train_ds = train_ds.sharded(here.rank, here.size)
+            started = True
+            with distributed.peer_errors(f"{directory / LAST_MODEL} holds the last finished epoch; "
+                                         f"continue with --resume"):
+                net.fit(train_ds, validation_data=val_ds if val_ds is not None and val_ds.n_windows
+                        else None, epochs=plan.epochs, initial_epoch=plan.epochs_done,
+                        callbacks=fit_callbacks, verbose=fit_verbose)
+        except BaseException as error:
+            handshake.fail(error)   # the other processes wait for the plan: tell them why not
+            if not isinstance(error, KeyboardInterrupt):
+                raise
+            interrupt = error
+            if isinstance(interrupt, TrainingInterrupted):
+                raise
+            if checkpoint is not None:
+                done, best_epoch = checkpoint.epochs_done, checkpoint.best_epoch
+            else:
+                done, best_epoch = (plan.epochs_done if plan is not None else 0), progress.get("best_epoch")
+            raise _interrupted(directory, done, best_epoch if best_epoch is not None and best_epoch >= 0
+                               else None, started=started,
+                               in_epoch=checkpoint is not None and checkpoint.in_epoch,
+                               previous_kept=plan is not None and plan.place is not None
+                               and plan.place.pending) from None
+        return _finish_run(directory, plan, net, train_ds, resume=resume, stopper=stopper,
+                           checkpoint=checkpoint)
+    finally:
+        if plan is not None and plan.place is not None:
+            plan.place.discard()   # a staged run that never replaced the old one
 
 
 class _Handshake:
@@ -1262,7 +1381,10 @@ def _plan_message(plan: _Plan, net: keras.Model, train_ds: Any, windows: dict, m
                   progress: Mapping, stopper: Any) -> dict:
     """What the other processes need to train exactly like rank 0: no file is read there."""
     optimizer = getattr(net, "optimizer", None)
+    staged = plan.place.staging if plan.place is not None else None
     return {"config": plan.config, "training": plan.training, "epochs": plan.epochs,
+            # where rank 0 wrote the synthetic data while --overwrite stages the run
+            "files_dir": None if staged is None else str(staged),
             "patience": plan.patience, "epochs_done": plan.epochs_done, "state": plan.state,
             "windows": windows, "monitor": monitor, "progress": dict(progress),
             "normalizer": train_ds.normalizer, "weights": net.get_weights(),
@@ -1291,13 +1413,15 @@ def _train_follower(directory: Path, here: Any, *, time_budget: float | None,
     plan = _Plan(message["config"], dict(message["training"]), None, message["epochs"],
                  message["patience"], message["normalizer"], message["epochs_done"],
                  message["state"])
-    if plan.training.get("synthetic") and not (directory / SYNTHETIC_DATA).is_dir():
+    staged = message.get("files_dir")
+    files = Path(staged) if staged and (Path(staged) / SYNTHETIC_DATA).is_dir() else directory
+    if plan.training.get("synthetic") and not (files / SYNTHETIC_DATA).is_dir():
         # another machine, without rank 0's run directory: the same takes (deterministic from
         # the seed; _run_source checks their fingerprint against rank 0's)
         from motionzoo.datasets import make_synthetic
 
-        make_synthetic(directory / SYNTHETIC_DATA, seed=int(plan.training.get("seed") or 0))
-    plan.source = _run_source(directory, plan.training)
+        make_synthetic(files / SYNTHETIC_DATA, seed=int(plan.training.get("seed") or 0))
+    plan.source = _run_source(files, plan.training)
     train_ds, val_ds, _, windows = _plan_splits(plan, 0)   # rank 0 reports the reading
     if windows != message["windows"]:
         raise distributed.DistributedError(

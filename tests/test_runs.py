@@ -299,3 +299,88 @@ def test_a_corrupt_metrics_json_does_not_block_generate(run_copy, synthetic_path
         assert load_run(run_copy).metrics == {}
     assert main(["generate", str(run_copy), "--seed", synthetic_paths[0], "--frames", "3",
                  "--out", str(tmp_path / "g.npz")]) == 0
+
+
+# ------------------------------------------------------------------ 10: --overwrite never destroys first
+def _snapshot(directory: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(directory)): p.read_bytes()
+            for p in sorted(directory.rglob("*")) if p.is_file()}
+
+
+def _staging_left(directory: Path) -> list[str]:
+    return sorted(p.name for p in [*directory.parent.iterdir(), *directory.iterdir()]
+                  if ".new-" in p.name or ".old-" in p.name)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["lstm1_smal"], "unknown model 'lstm1_smal'"),
+    (["lstm1_small", "window=abc"], "window"),
+    (["lstm1_small", "--split-by", "file", "--val", "40", "--test", "40"], "nothing is left for training"),
+])
+def test_overwrite_checks_the_command_before_touching_the_old_run(run_copy, synthetic_paths, capsys,
+                                                                  args, message):
+    # issue 21 #1: these deleted the trained run and then failed
+    before = _snapshot(run_copy)
+    rc = main(["train", *args, "--data", *synthetic_paths, "--out", str(run_copy), "--overwrite",
+               "--epochs", "1", "--verbose", "0", *TINY_ARGS[:1]])
+    err = capsys.readouterr().err
+    assert rc == 1 and message in err and len(err.strip().splitlines()) == 1
+    assert _snapshot(run_copy) == before
+    assert _staging_left(run_copy) == []
+
+
+class _FailInFirstEpoch(keras.callbacks.Callback):
+    def __init__(self, error):
+        super().__init__()
+        self.error = error
+
+    def on_train_batch_end(self, batch, logs=None):
+        raise self.error
+
+
+def test_overwrite_keeps_the_old_run_until_the_first_epoch_of_the_new_one_finished(
+        run_copy, synthetic_paths, monkeypatch):
+    before = _snapshot(run_copy)
+    # an exception in the first epoch
+    with pytest.raises(RuntimeError, match="boom"):
+        train_run("lstm1_small", run_copy, data=synthetic_paths, overwrite=True, epochs=1,
+                  overrides=TINY, callbacks=[_FailInFirstEpoch(RuntimeError("boom"))], verbose=0)
+    assert _snapshot(run_copy) == before and _staging_left(run_copy) == []
+    # Ctrl-C in the first epoch
+    with pytest.raises(training.TrainingInterrupted,
+                       match="still holds the previous run, unchanged") as info:
+        train_run("lstm1_small", run_copy, data=synthetic_paths, overwrite=True, epochs=1,
+                  overrides=TINY, callbacks=[_FailInFirstEpoch(KeyboardInterrupt())], verbose=0)
+    assert not info.value.resumable
+    assert _snapshot(run_copy) == before and _staging_left(run_copy) == []
+    # Ctrl-C before training starts (reading the data)
+    real = training._plan_splits
+
+    def interrupted(*args, **kwargs):
+        real(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(training, "_plan_splits", interrupted)
+    with pytest.raises(training.TrainingInterrupted, match="still holds the previous run"):
+        train_run("lstm1_small", run_copy, synthetic=True, overwrite=True, epochs=1,
+                  overrides=TINY, verbose=0)
+    assert _snapshot(run_copy) == before and _staging_left(run_copy) == []
+
+
+def test_overwrite_swaps_the_new_run_in_and_keeps_other_files(run_copy, synthetic_paths):
+    (run_copy / "notes.txt").write_text("mine")
+    (run_copy / "eval").mkdir()
+    (run_copy / "eval" / "table.md").write_text("| metric |")
+    run = train_run("lstm1_small", run_copy, synthetic=True, overwrite=True, epochs=1,
+                    overrides=TINY, quality_seeds=0, verbose=0)
+    assert _epochs(run_copy) == [0] and run.metrics["epochs"] == 1
+    assert (run_copy / "notes.txt").read_text() == "mine"
+    assert (run_copy / "eval" / "table.md").read_text() == "| metric |"
+    saved = yaml.safe_load((run_copy / "config.yaml").read_text())["training"]
+    # the synthetic data are recorded (and found) in the run directory, not the staging folder
+    assert saved["data"] == str((run_copy / "synthetic_data").resolve())
+    assert all(Path(s).parent == (run_copy / "synthetic_data").resolve() for s in saved["source"])
+    assert len(list((run_copy / "synthetic_data").glob("*.bvh"))) == len(saved["source"])
+    assert _staging_left(run_copy) == [] and not (run_copy / ".lock").exists()
+    _, _, test = run_splits(load_run(run_copy))
+    assert test.n_windows > 0
