@@ -54,7 +54,7 @@ _EXPORTS = {
     "TrainingSchedule": "motionzoo.callbacks",
 }
 _SUBMODULES = ("bvh", "data", "datasets", "models", "metrics", "callbacks", "synthesis",
-               "evaluation", "plots", "cli", "presets", "conventions", "training")
+               "evaluation", "plots", "cli", "presets", "conventions", "training", "export")
 
 __all__ = sorted(_EXPORTS) + list(_SUBMODULES) + ["BackendError", "__version__"]
 

@@ -27,7 +27,7 @@ from motionzoo.evaluation import evaluate_models
 from motionzoo.export import GENERATED_FORMATS, save_generated
 from motionzoo.models import build, list_models, model_config, valid_overrides
 from motionzoo.models.registry import ConfigError
-from motionzoo.presets import describe, list_presets, load, preset_card, preset_seed
+from motionzoo.presets import describe, is_preset_dir, list_presets, load, preset_card, preset_seed
 from motionzoo.synthesis import generate, seed_window
 from motionzoo.training import RunError, TrainingInterrupted, check_writable, load_run, run_splits, train_run
 
@@ -251,14 +251,17 @@ class _Entry:
     """One model to evaluate: a run directory, a ``.keras`` file or a preset."""
 
     def __init__(self, source: str, *, preset: bool = False):
-        self.source, self.run = source, None
+        self.source, self.run, self.preset = source, None, preset
         if preset:
             self.model, self.name = load(source), source
         else:
             path = Path(source)
             if not path.exists():
                 raise CLIError(f"{source}: the run directory or model file does not exist")
-            if path.is_dir():
+            if is_preset_dir(path):   # a copied preset: what motionzoo.load and --preset take
+                self.preset = True
+                self.model, self.name = load(path), path.name
+            elif path.is_dir():
                 self.run = load_run(path)
                 self.model, self.name = self.run.model, self.run.name
             else:
@@ -339,10 +342,22 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _unique_name(entry: _Entry, entries: Sequence[_Entry]) -> str:
+    """The entry's label in the report: its name, and where it came from when names collide,
+    so that no model is ever dropped from a table (a run directory named like a preset, say)."""
     names = [e.name for e in entries]
     if names.count(entry.name) == 1:
         return entry.name
-    return f"{entry.name} ({Path(entry.source).name if entry.run is None else entry.run.directory.name})"
+
+    def origin(e: _Entry) -> str:
+        if e.preset:
+            return "preset"
+        if e.run is not None:
+            return f"run dir {e.run.directory.name}"
+        return Path(e.source).name
+
+    label = f"{entry.name} ({origin(entry)})"
+    same = [e for e in entries if e.name == entry.name and origin(e) == origin(entry)]
+    return label if len(same) == 1 else f"{label} #{same.index(entry) + 1}"
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -353,6 +368,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if (args.run is None) == (args.preset is None):
         raise CLIError("pass a run directory or .keras file, or --preset NAME (motionzoo presets "
                        "lists them), not both")
+    if args.seed is None and args.run is not None and is_preset_dir(args.run):
+        args.seed = str(preset_seed(args.run))   # a preset directory continues its own clip too
     if args.seed is None:
         if args.preset is None:
             raise CLIError("--seed FILE.bvh is needed with a run directory or .keras file (a preset "

@@ -35,7 +35,7 @@ import numpy as np
 
 from motionzoo.layout import to_features
 
-__all__ = ["PresetError", "list_presets", "preset_card", "load_preset", "load", "preset_dir",
+__all__ = ["PresetError", "list_presets", "preset_card", "load_preset", "load", "preset_dir", "is_preset_dir",
            "preset_seed", "regression_figures", "PRESETS_DIR", "CARD", "WEIGHTS", "SEED"]
 
 #: Where the shipped presets live (package data).
@@ -242,6 +242,11 @@ def preset_seed(name_or_dir: str | os.PathLike) -> Path:
         'seed.bvh'
     """
     return _checked_file(name_or_dir, "seed", SEED)[1]
+
+
+def is_preset_dir(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a preset directory (it holds a ``card.json``), shipped or copied."""
+    return Path(path).is_dir() and (Path(path) / CARD).is_file()
 
 
 def load(path_or_preset: str | os.PathLike) -> Any:
