@@ -17,6 +17,13 @@ Table columns (one row per model, then ``"ground truth"``):
   K = J, the total number of joints (``normalize="paper"``), reference the seed's first
   frame, averaged over samples and generated frames;
 - ``IJV_bones`` (cm): the same errors as a mean per counted bone (``normalize="bones"``);
+- ``foot_skate`` (cm per contact frame), ``contact_share``, ``penetration`` (cm) and
+  ``below_ground`` (share of frames), where the rig's foot joints are found by name or given
+  (``feet=``; :mod:`motionzoo.feet`): contacts, the ground and the thresholds come from each
+  seed (real frames) and apply to that sample's generated frames and to its true continuation.
+  Foot skate is the horizontal travel of foot joints in contact, summed over every sample and
+  divided by the contact steps; ``contact_share`` is the share of (frame, foot joint) pairs in
+  contact; penetration is the lowest foot joint's depth below the ground, mean over frames;
 - ``MID_avg`` (cm): MID per sample, averaged over samples;
 - ``Energy_avg`` / ``Energy_std``: energy per sample, then mean and (population)
   standard deviation over samples;
@@ -63,7 +70,7 @@ RETENTION_BLOCK = 100
 # MotionSequence's default for array sources)
 DEFAULT_FPS = 120.0
 # table columns printed with a length unit
-_LENGTH_COLUMNS = ("IJV_avg", "IJV_bones", "MID_avg", "IJV_above")
+_LENGTH_COLUMNS = ("IJV_avg", "IJV_bones", "MID_avg", "IJV_above", "foot_skate", "penetration")
 
 # samples scored together: bounds the (chunk, F, K, 3) temporaries of IJV
 _SCORE_CHUNK = 64
@@ -177,10 +184,25 @@ def resolve_bones(bones: Any, data: _Data, what: str = "bones") -> tuple[np.ndar
     return np.asarray(metrics._bones_mask(data.parents, bones, what)), "given"
 
 
+def _resolve_feet(feet: Any, data: _Data) -> Any:
+    """The rig's foot joints (``motionzoo.feet.Feet``) for the foot columns, or None for none."""
+    from motionzoo.feet import FootError, find_feet
+
+    if feet is None or feet is False:
+        return None
+    if isinstance(feet, str) and feet == "auto":
+        try:
+            return find_feet(data.joint_names, data.parents)
+        except FootError:           # no names or no foot joints: no foot columns
+            return None
+    return find_feet(data.joint_names, data.parents, feet)
+
+
 def score_motion(frames: np.ndarray, seed: np.ndarray, parents, cm_per_unit: float = 1.0, *,
                  bones: Any = None, normalize: str = "bones", truth: np.ndarray | None = None,
                  fps: float | None = None, horizons_ms: Sequence[int] = HORIZONS_MS,
-                 reference_speed: float | None = None, block: int = RETENTION_BLOCK) -> dict:
+                 reference_speed: float | None = None, block: int = RETENTION_BLOCK,
+                 feet: Any = None, joint_names: Sequence[str] | None = None, up: Any = "y") -> dict:
     """Per-sample / per-frame / per-bone metrics of generated frames (the raw material of the table).
 
     Args:
@@ -197,6 +219,11 @@ def score_motion(frames: np.ndarray, seed: np.ndarray, parents, cm_per_unit: flo
         reference_speed: mean step of real motion in cm (``metrics.mean_step(truth, cm)``):
             adds ``retention`` per block of ``block`` frames.
         block: frames per retention block.
+        feet: foot joints (a ``motionzoo.feet.Feet``, names or indices; None: no foot figures):
+            with ``fps``, adds the foot figures of :func:`motionzoo.feet.foot_scores` (contacts,
+            ground and thresholds from each seed) under ``"feet"``.
+        joint_names: (J,) names, to resolve ``feet`` given as names.
+        up: the up axis of the positions (``"y"``).
 
     Returns:
         dict with ``ijv_per_frame`` (F,) mean over samples, ``ijv_per_sample`` (N,) mean over
@@ -253,6 +280,16 @@ def score_motion(frames: np.ndarray, seed: np.ndarray, parents, cm_per_unit: flo
             out["retention"] = metrics.retention(frames, reference_speed, block=block, scale=cm_per_unit)
         else:
             out["retention"] = np.zeros(0)
+    if feet is not None and fps is not None and f >= 2 and seed.shape[1] >= 2:
+        from motionzoo.feet import foot_scores
+
+        if np.isfinite(frames).all():
+            out["feet"] = foot_scores(frames, seed, parents, joint_names, fps=fps, up=up, feet=feet,
+                                      scale=cm_per_unit)
+        else:                                        # diverged: NaN figures, as IJV's
+            nan = np.full(n, np.nan)
+            out["feet"] = {"skate_travel": nan, "skate_steps": np.ones(n), "contact_share": nan,
+                           "penetration": nan, "below_ground": nan}
     return out
 
 
@@ -271,7 +308,9 @@ class EvaluationReport:
     Attributes:
         names: row names, the models in the order given, then ``"ground truth"``.
         table: name -> {column: float}; columns ``IJV_avg``, ``IJV_bones``, ``MID_avg``,
-            ``Energy_avg``, ``Energy_std``, ``err_<ms>ms`` per horizon, ``retention_worst``; with
+            ``Energy_avg``, ``Energy_std``, ``err_<ms>ms`` per horizon, ``retention_worst``; where
+            the rig has feet, ``foot_skate``, ``contact_share``, ``penetration``, ``below_ground``
+            after ``IJV_bones``; with
             an ``energy_threshold`` also "IJV_above" (IJV_avg over samples whose energy exceeds
             it) and "kept" (their share). See the module docstring.
         ijv_per_frame: name -> (F,) IJV (as IJV_avg: rigid links, / J) per generated frame,
@@ -285,7 +324,8 @@ class EvaluationReport:
         joint_names: (K,) names of those joints, or None when the data had none.
         settings: n_frames, truth_frames, n_seeds, mode, cm_per_unit, cm_known, fps, fps_known,
             horizons_ms, retention_block, reference_step (cm per frame), bones, rigid_links,
-            non_rigid_links, energy_threshold.
+            non_rigid_links, energy_threshold, feet (the foot joints' names, None without foot
+            columns), up.
         retention_per_block: name -> (n_blocks,) retention of each block of generated frames (Fig. 4).
         position_error: name -> {ms: cm} mean joint position error at each horizon (NaN where
             the truth is shorter).
@@ -453,6 +493,15 @@ def _row(scores: dict, threshold: float | None, horizons_ms: Sequence[int]) -> d
         "Energy_avg": float(e.mean()),
         "Energy_std": float(e.std()),
     }
+    if "feet" in scores:              # beside IJV: foot skate, contact share, penetration
+        fs = scores["feet"]
+        steps = fs["skate_steps"].sum()
+        row["foot_skate"] = float(fs["skate_travel"].sum() / steps) if steps > 0 else float("nan")
+        row["contact_share"] = float(fs["contact_share"].mean())
+        row["penetration"] = float(fs["penetration"].mean())
+        row["below_ground"] = float(fs["below_ground"].mean())
+        row = {k: row[k] for k in ("IJV_avg", "IJV_bones", "foot_skate", "contact_share", "penetration",
+                                   "below_ground", "MID_avg", "Energy_avg", "Energy_std")}
     errors = scores.get("position_error", {})
     for ms in horizons_ms:
         row[error_column(ms)] = float(errors.get(int(ms), np.nan))
@@ -512,6 +561,8 @@ def evaluate_models(
     horizons_ms: Sequence[int] = HORIZONS_MS,
     retention_block: int = RETENTION_BLOCK,
     bones: Any = "rigid",
+    feet: Any = "auto",
+    up: Any = "y",
 ) -> EvaluationReport:
     """Generate from the same seeds with every model and score them next to ground truth.
 
@@ -549,6 +600,11 @@ def evaluate_models(
         bones: links IJV counts: ``"rigid"`` (default; links of constant length in the seeds
             and truths), ``"all"`` (every joint with a parent, the behaviour before), or a bool
             (J,) mask / joint indices.
+        feet: foot joints for the columns ``foot_skate``, ``contact_share``, ``penetration`` and
+            ``below_ground`` (:mod:`motionzoo.feet`): ``"auto"`` (default) finds them by name and
+            leaves the columns out when the rig has none (``settings["feet"]`` is then None);
+            names or indices to give them; None for no foot columns.
+        up: the up axis of the positions (``"y"``), for the foot figures.
 
     Returns:
         An :class:`EvaluationReport`; rows are the models in order, then ``"ground truth"``.
@@ -583,6 +639,9 @@ def evaluate_models(
     ref_ok = bool(np.isfinite(ref) and ref > 0)
     common = dict(bones=counted, normalize="paper", truth=data.truth, fps=data.fps, horizons_ms=horizons,
                   reference_speed=ref if ref_ok else None, block=int(retention_block))
+    found_feet = _resolve_feet(feet, data)
+    if found_feet is not None:
+        common.update(feet=found_feet, up=up)
     names = [str(n) for n in models] + [GROUND_TRUTH]
     diverged: dict[str, int] = {}
     scores = {}
@@ -624,6 +683,7 @@ def evaluate_models(
                   "rigid_links": _link_names(counted, data.joint_names),
                   "non_rigid_links": _link_names(left_out, data.joint_names),
                   "energy_threshold": energy_threshold,
+                  "feet": None if found_feet is None else list(found_feet.names), "up": up,
                   # model -> first generated frame that was NaN or infinite (its figures are NaN)
                   "diverged": diverged},
     )
