@@ -50,11 +50,20 @@ def test_mixed_skeletons_raise_naming_files_and_first_difference(bvh_dir, cmu131
     msg = str(err.value)
     assert "01_01.bvh" in msg and "131_01.bvh" in msg
     assert "joint 2 is 'LeftUpLeg' where the first file has 'LeftHip'" in msg
-    # selecting the joints the files share by name makes them one dataset
-    ds = MotionSequence([cmu131[0], other], window=100, step=100, shuffle=False, normalize=False,
-                        joints="shared", cache_dir=tmp_path)
+    assert "joint_map='auto'" in msg   # the hint names the way to merge the naming variants
+    # the 11 joints the two CMU naming variants share by name (no arms) are below the floor
+    with pytest.raises(ValueError, match=r"would keep only 11 of the 31 joints .* min_shared=0.5") as err:
+        MotionSequence([cmu131[0], other], window=100, joints="shared", cache_dir=tmp_path)
+    assert "LeftShoulder" in str(err.value) and "--min-shared 0" in str(err.value)
+    # asked for, they make one dataset, with a warning naming the joints dropped per file
+    with pytest.warns(UserWarning, match="keeps the 11 joints all 2 files share") as rec:
+        ds = MotionSequence([cmu131[0], other], window=100, step=100, shuffle=False, normalize=False,
+                            joints="shared", min_shared=0, cache_dir=tmp_path)
+    drops = str(rec[0].message)
+    assert f"{cmu131[0]}: LHipJoint" not in drops and "LeftHip, LeftKnee" in drops
+    assert "(20 of 31)" in drops and "LeftUpLeg, LeftLeg" in drops
     shared = [n for n in read_bvh(cmu131[0]).skeleton.names if n in set(read_bvh(other).skeleton.names)]
-    assert ds.joint_names == shared and 3 < len(shared) < 31
+    assert ds.joint_names == shared and len(shared) == 11
     full = read_bvh(other)
     idx = [full.skeleton.names.index(n) for n in shared]
     f, s = ds.index

@@ -71,7 +71,13 @@ class MotionSequence(keras.utils.PyDataset):
             entries) or ``"window"`` (relative to the root's ground projection
             at each window's first frame; see :mod:`motionzoo.data.root`).
         up_axis: the vertical axis for ``root="window"`` (default ``"y"``, as in BVH).
-        joints: None, ``"shared"`` (joints all files share by name) or a list of names.
+        joints: None, ``"shared"`` (joints all files share by name; warns with the joints it
+            drops per file) or a list of names.
+        joint_map: rename each file's joints first, onto one set of names: ``"auto"``, a
+            built-in family (``"cmu"``, ``"mixamo"``, ``"bandai_namco"``, ``"lafan1"``), a
+            YAML file or a dict of ``old name: new name`` (see :mod:`motionzoo.data.joint_map`).
+        min_shared: ``joints="shared"`` refuses to keep fewer than this fraction of the
+            largest skeleton's joints (default 0.5; 0 turns the check off).
         skeleton: the skeleton of array sources (gives ``joint_names`` and ``parents``).
         fps: the dataset's frame rate: BVH files at other rates are resampled to it (default:
             the first file's rate); for array sources, their rate (default 120).
@@ -115,7 +121,8 @@ class MotionSequence(keras.utils.PyDataset):
                  fps: float | None = None, cache_dir: Any = None, cm_per_unit: float | None = None,
                  representation: str = "global", augment: Any = None,
                  verbose: Any = "auto", read_workers: int = 1,
-                 shard: tuple[int, int] | None = None,
+                 shard: tuple[int, int] | None = None, joint_map: Any = None,
+                 min_shared: float = 0.5,
                  _windows: tuple[np.ndarray, np.ndarray] | None = None,
                  **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -140,7 +147,8 @@ class MotionSequence(keras.utils.PyDataset):
         else:
             self._store = load_source(source, window=self.window, skeleton=skeleton, fps=fps,
                                       joints=joints, cache_dir=cache_dir, verbose=verbose,
-                                      workers=read_workers)
+                                      workers=read_workers, joint_map=joint_map,
+                                      min_shared=min_shared)
         st = self._store
         self._rep = None
         self._arrays = st.arrays

@@ -265,8 +265,47 @@ def _read_positions(paths: list[Path], cache: PositionCache | None, verbose: Any
     return positions, skeletons, frame_times  # type: ignore[return-value]
 
 
-def _select_joints(skeletons: list[Any], names: list[str], joints: Any) -> list[list[int]] | None:
-    """Column-joint indices per file for ``joints`` (None: all joints, with a topology check)."""
+def _short_list(items: Sequence[str], head: int = 3, tail: int = 1) -> str:
+    """``a, b, c, ... (N more), z``: a long list shortened in the middle, never at its end."""
+    items = [str(i) for i in items]
+    if len(items) <= head + tail + 1:
+        return ", ".join(items)
+    return (", ".join(items[:head]) + f", ... ({len(items) - head - tail} more), "
+            + ", ".join(items[len(items) - tail:]))
+
+
+def _parent_names(sk: Any) -> dict[str, str | None]:
+    return {n: (sk.names[p] if p >= 0 else None) for n, p in zip(sk.names, np.asarray(sk.parents))}
+
+
+def _dropped_by_file(skeletons: list[Any], names: list[str], kept: set[str]) -> str:
+    """``file: a, b (2 of 31); file2 and 3 more with the same joints: c (1 of 22)``."""
+    groups: dict[tuple[str, ...], list[int]] = {}
+    for i, sk in enumerate(skeletons):
+        groups.setdefault(tuple(n for n in sk.names if n not in kept), []).append(i)
+    parts = []
+    for dropped, files in groups.items():
+        if not dropped:
+            continue
+        label = names[files[0]] + (f" and {len(files) - 1} more file(s) with the same joints"
+                                   if len(files) > 1 else "")
+        parts.append(f"{label}: {', '.join(dropped)} ({len(dropped)} of "
+                     f"{len(skeletons[files[0]].names)})")
+    return "; ".join(parts)
+
+
+_MAP_HINT = ("joint_map='auto' (--joint-map auto), which renames the joints of the known naming "
+             "families (CMU, Mixamo, Bandai-Namco, LAFAN1) onto one set")
+
+
+def _select_joints(skeletons: list[Any], names: list[str], joints: Any, min_shared: float = 0.5,
+                   mapped: bool = False) -> list[list[int]] | None:
+    """Column-joint indices per file for ``joints`` (None: all joints, with a topology check).
+
+    ``joints="shared"`` warns with the joints it drops per file, and refuses to keep fewer
+    than ``min_shared`` times the joints of the largest skeleton.
+    """
+    hint = "" if mapped else f", or rename them first with {_MAP_HINT}"
     if joints is None:
         ref = skeletons[0]
         bad = [(names[i], first_difference(ref, sk)) for i, sk in enumerate(skeletons)]
@@ -275,9 +314,10 @@ def _select_joints(skeletons: list[Any], names: list[str], joints: Any) -> list[
             first = bad[0]
             raise ValueError(
                 f"{len(bad)} file(s) do not share the skeleton of {names[0]}: "
-                + ", ".join(n for n, _ in bad)
-                + f". First difference, in {first[0]}: {first[1]}. Pass joints='shared' to keep "
-                "the joints all files share by name, or joints=[names] to choose them.")
+                + _short_list([n for n, _ in bad])
+                + f". First difference, in {first[0]}: {first[1]}. Pass joints='shared' "
+                "(--joints shared) to keep the joints all files share by name, or joints=[names] to "
+                f"choose them{hint}.")
         return None
     if isinstance(joints, str):
         if joints != "shared":
@@ -286,8 +326,26 @@ def _select_joints(skeletons: list[Any], names: list[str], joints: Any) -> list[
         for sk in skeletons[1:]:
             common &= set(sk.names)
         wanted = [n for n in skeletons[0].names if n in common]
+        largest = max(range(len(skeletons)), key=lambda i: len(skeletons[i].names))
+        n_max = len(skeletons[largest].names)
+        dropped = _dropped_by_file(skeletons, names, common)
         if not wanted:
-            raise ValueError("the files share no joint names; cannot select shared joints")
+            raise ValueError(f"the files share no joint names; cannot select shared joints. By "
+                             f"file: {dropped}" + ("" if mapped else f". Rename them first with {_MAP_HINT}"))
+        if not (isinstance(min_shared, (int, float, np.floating)) and not isinstance(min_shared, bool)
+                and 0 <= min_shared <= 1):
+            raise ValueError(f"min_shared must be a fraction in [0, 1] of the largest skeleton's "
+                             f"joints; got {min_shared!r}")
+        if len(wanted) < min_shared * n_max:
+            raise ValueError(
+                f"joints='shared' would keep only {len(wanted)} of the {n_max} joints of "
+                f"{names[largest]} ({', '.join(wanted)}), fewer than min_shared={min_shared:g} of "
+                f"them. Dropped, by file: {dropped}. Rename the joints first with "
+                + ("another joint_map" if mapped else _MAP_HINT)
+                + f", or pass min_shared=0 (--min-shared 0) to keep these {len(wanted)} joints")
+        if dropped:
+            warnings.warn(f"joints='shared' keeps the {len(wanted)} joints all {len(skeletons)} "
+                          f"files share and drops, by file: {dropped}", stacklevel=4)
     else:
         wanted = list(joints)
         if not wanted:
@@ -299,20 +357,25 @@ def _select_joints(skeletons: list[Any], names: list[str], joints: Any) -> list[
         if missing:
             raise ValueError(f"{names[i]}: joint(s) {missing} not found; it has {list(sk.names)}")
         out.append([lookup[n] for n in wanted])
-    # the reduced hierarchies must agree too
-    subs = [sk.subset(wanted) for sk in skeletons]
-    bad = [(names[i], first_difference(subs[0], s)) for i, s in enumerate(subs)]
-    bad = [(n, d) for n, d in bad if d is not None]
+    # the reduced hierarchies must agree too (by name: files may list the joints in other orders)
+    ref = _parent_names(skeletons[0].subset(wanted))
+    bad = []
+    for i, sk in enumerate(skeletons):
+        sub = _parent_names(sk.subset(wanted))
+        diff = next((n for n in wanted if sub[n] != ref[n]), None)
+        if diff is not None:
+            bad.append((names[i], f"joint {diff!r} has parent {sub[diff]!r} where the first file has "
+                                  f"{ref[diff]!r}"))
     if bad:
-        raise ValueError(f"after selecting joints {wanted}, {len(bad)} file(s) still differ from "
-                         f"{names[0]}: " + ", ".join(n for n, _ in bad) + f". First difference, in "
-                         f"{bad[0][0]}: {bad[0][1]}")
+        raise ValueError(f"after selecting joints {_short_list(wanted, 6, 2)}, {len(bad)} file(s) "
+                         f"still differ from {names[0]}: " + _short_list([n for n, _ in bad])
+                         + f". First difference, in {bad[0][0]}: {bad[0][1]}")
     return out
 
 
 def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | None = None,
                 joints: Any = None, cache_dir: Any = None, verbose: Any = "auto",
-                workers: int = 1) -> MotionStore:
+                workers: int = 1, joint_map: Any = None, min_shared: float = 0.5) -> MotionStore:
     """Read ``source`` into a :class:`MotionStore`.
 
     Args:
@@ -325,16 +388,33 @@ def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | 
             file's rate (files at other rates are resampled to it). For array sources, the
             rate they were recorded at (default 120).
         joints: None (all joints; every file must share one skeleton), ``"shared"`` (the
-            joints all files share by name) or a list of joint names.
+            joints all files share by name; a warning names the joints dropped per file) or a
+            list of joint names (after ``joint_map``).
         cache_dir: position-cache directory; None for the default, False to disable.
         verbose: progress while parsing files, Keras' meaning: 0 / False silent, 1 / True a
             bar (one line when stdout is not a terminal), 2 one line when done, ``"auto"``
             (default) 1 for long reads, else 0.
         workers: processes that parse BVH files missing from the cache (default 1: in this
             process). The arrays are identical to a serial read; use about one per core.
+        joint_map: rename every file's joints before they are compared or selected: a
+            built-in map (``"auto"``: per file, the naming family it recognises; or
+            ``"cmu"``, ``"mixamo"``, ``"bandai_namco"``, ``"lafan1"``), a YAML/JSON file of
+            ``old name: new name`` lines, or such a dict (see :mod:`motionzoo.data.joint_map`).
+            A warning names the files a map does not recognise.
+        min_shared: with ``joints="shared"``, refuse (ValueError) to keep fewer than this
+            fraction of the largest skeleton's joints (default 0.5; 0 keeps any shared set).
+
+    Example:
+        >>> store = load_source("mixed_rigs/", window=60, joints="shared",
+        ...                     joint_map="auto")                              # doctest: +SKIP
+        >>> store.joint_names[:3]                                              # doctest: +SKIP
+        ['Hips', 'Spine1', 'Spine2']
     """
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1; got {workers!r}")
+    from motionzoo.data.joint_map import resolve_joint_map
+
+    jmap = resolve_joint_map(joint_map)
     paths = resolve_paths(source)
     if paths is None:  # arrays
         items = [source] if isinstance(source, np.ndarray) and source.ndim in (2, 3) and \
@@ -346,6 +426,10 @@ def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | 
         bad = [n for a, n in zip(arrays, names) if a.shape[1] != 3 * J]
         if bad:
             raise ValueError(f"array(s) {bad} have a different joint count than array[0] ({J} joints)")
+        if jmap is not None:
+            if skeleton is None:
+                raise ValueError("joint_map= needs skeleton= for array sources (to know the joint names)")
+            skeleton, _ = jmap.apply(skeleton, "skeleton=")
         if joints is not None:
             if skeleton is None:
                 raise ValueError("joints= needs skeleton= for array sources (to know the joint names)")
@@ -360,7 +444,15 @@ def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | 
         cache = None if cache_dir is False else PositionCache(cache_dir)
         positions, skeletons, frame_times = _read_positions(paths, cache, verbose, int(workers))
         names = [str(p) for p in paths]
-        sel = _select_joints(skeletons, names, joints)
+        if jmap is not None:
+            applied = [jmap.apply(sk, n) for sk, n in zip(skeletons, names)]
+            skeletons = [sk for sk, _ in applied]
+            unknown = [n for n, (_, variant) in zip(names, applied) if variant is None]
+            if unknown:
+                warnings.warn(f"joint map {jmap.label} recognises none of the joint names of "
+                              f"{len(unknown)} file(s), which keep their names: "
+                              f"{_short_list(unknown)}", stacklevel=3)
+        sel = _select_joints(skeletons, names, joints, min_shared, mapped=jmap is not None)
         if sel is None:
             # a file with 0 frames stays (0, 3J) and is skipped below like any short file
             arrays = [np.ascontiguousarray(to_features(p)) for p in positions]

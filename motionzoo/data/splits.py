@@ -11,7 +11,8 @@ from motionzoo.data.sequence import MotionSequence
 from motionzoo.data.sources import MotionStore, load_source
 from motionzoo.data.windows import window_index
 
-_READ_KEYS = ("joints", "skeleton", "fps", "cache_dir", "verbose", "read_workers")
+_READ_KEYS = ("joints", "skeleton", "fps", "cache_dir", "verbose", "read_workers", "joint_map",
+              "min_shared")
 _SEQ_KEYS = ("window", "step", "batch_size", "shuffle", "targets", "normalize", "normalizer", "root",
              "up_axis", "cm_per_unit", "representation", "augment", "workers",
              "use_multiprocessing", "max_queue_size")
@@ -135,7 +136,8 @@ def split(source_or_sequence: Any, *, val: float | int = 500, test: float | int 
         by: ``"window"`` or ``"file"``.
         seed: order of the files and the training shuffle.
         **sequence_kwargs: passed to :class:`MotionSequence` (window, step,
-            batch_size, targets, root, joints, cache_dir, read_workers, ...).
+            batch_size, targets, root, joints, joint_map, min_shared, cache_dir,
+            read_workers, ...).
 
     Returns:
         ``(train, val, test)``.
