@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from motionzoo.bvh import positions_to_bvh
+from motionzoo.metrics import check_scale
 from motionzoo.plots import animate_skeleton
 from motionzoo.synthesis import save_npz
 
@@ -60,6 +61,8 @@ def save_generated(path: str | os.PathLike, positions: np.ndarray, *, fps: float
     path = Path(path)
     suffix = path.suffix.lower()
     positions = np.asarray(positions)
+    if cm_per_unit is not None:   # refused for every format, before anything is written
+        check_scale(cm_per_unit, "save_generated", "cm_per_unit")
     if suffix not in GENERATED_FORMATS:
         raise ValueError(f"{path}: expected a .bvh, .gif or .npz file, found "
                          f"{suffix or 'no extension'!r}")

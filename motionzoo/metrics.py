@@ -78,6 +78,19 @@ __all__ = ["ijv", "mid", "energy", "bone_joints", "bone_lengths", "rigid_links",
            "worst_retention", "horizon_frame", "MARTINEZ_HORIZONS_MS"]
 
 
+def check_scale(scale: Any, where: str, name: str = "scale") -> float:
+    """``scale`` (centimetres per unit) as a float, refusing NaN, infinity, zero and negatives:
+    a figure multiplied by them is meaningless and would be stored as if it were real."""
+    try:
+        value = float(scale)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if isinstance(scale, bool) or not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{where}: {name} must be a finite number > 0 (centimetres per unit of the "
+                         f"positions, 1.0 for the data's own units), found {scale!r}")
+    return value
+
+
 def _parents_array(parents) -> np.ndarray:
     parents = np.asarray(parents)
     if parents.ndim != 1 or parents.size == 0 or not np.issubdtype(parents.dtype, np.integer):
@@ -303,7 +316,7 @@ def ijv(positions: ArrayLike, parents: ArrayLike, reference: ArrayLike | None = 
         raise ValueError(f"reference: expected one pose or one pose per sample, "
                          f"found bone lengths {ref.shape}")
 
-    err = np.abs(lengths - ref) * scale
+    err = np.abs(lengths - ref) * check_scale(scale, "ijv")
     if per_joint:
         return err
     return err.mean(axis=-1) if normalize == "bones" else err.sum(axis=-1) / J
@@ -447,6 +460,7 @@ def energy(frames: ArrayLike, *, scale: float = 1.0, n_joints: int | None = None
         >>> float(energy([[0.0, 0.0], [1.0, 2.0]]))    # (1 + 4) / (m=2 * n=2)
         1.25
     """
+    scale = check_scale(scale, "energy")
     x, d = _frame_steps(frames, n_joints)
     m, n = x.shape[-1], x.shape[-2]
     e = (d * d).sum(axis=(-2, -1)) * (scale * scale) / (m * n)
@@ -471,6 +485,7 @@ def mid(frames: ArrayLike, *, scale: float = 1.0, n_joints: int | None = None):
         >>> float(mid([[0.0, 0.0], [3.0, 4.0]]))        # 5 / n=2
         2.5
     """
+    scale = check_scale(scale, "mid")
     x, d = _frame_steps(frames, n_joints)
     v = np.linalg.norm(d, axis=-1).sum(axis=-1) * scale / x.shape[-2]
     return float(v) if v.ndim == 0 else v
@@ -548,6 +563,7 @@ def position_error(generated: ArrayLike, truth: ArrayLike, fps: float,
         >>> position_error(gen, truth, fps=25, horizons_ms=(40, 80, 160))   # frames 0, 1, 3
         {40: 0.0, 80: 2.5, 160: nan}
     """
+    scale = check_scale(scale, "position_error")
     g = _joint_frames(generated, n_joints, "generated")
     t = _joint_frames(truth, n_joints, "truth")
     if g.shape[0] != t.shape[0] or g.shape[2] != t.shape[2]:
@@ -596,6 +612,7 @@ def mean_step(frames: ArrayLike, scale: float = 1.0, *, n_joints: int | None = N
         >>> mean_step([[0.0, 0.0], [3.0, 4.0], [3.0, 3.0]])   # steps 5 and 1
         3.0
     """
+    scale = check_scale(scale, "mean_step")
     return float(_step_lengths(frames, n_joints).mean() * scale)
 
 
@@ -634,6 +651,7 @@ def retention(generated: ArrayLike, reference_speed: float, *, block: int = 100,
     if isinstance(block, bool) or int(block) != block or block < 2:
         raise ValueError(f"block: expected an integer >= 2 (frames per block), found {block!r}")
     block = int(block)
+    scale = check_scale(scale, "retention")
     ref = float(reference_speed)
     if not (np.isfinite(ref) and ref > 0):
         raise ValueError(f"reference_speed: expected a positive finite mean step, found {reference_speed!r}")

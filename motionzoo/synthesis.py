@@ -575,7 +575,9 @@ def save_npz(
                              f"({pos.shape[-2]}); found shape {par.shape}")
         data["parents"] = par
     if cm_per_unit is not None:
-        data["cm_per_unit"] = np.float64(cm_per_unit)
+        from motionzoo.metrics import check_scale
+
+        data["cm_per_unit"] = np.float64(check_scale(cm_per_unit, "save_npz", "cm_per_unit"))
 
     path = Path(path)
     with atomic_open(path, "wb") as fh:
