@@ -27,9 +27,34 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["Conventions", "get_conventions"]
+__all__ = ["Conventions", "ConventionsError", "get_conventions", "missing_conventions"]
 
 _FORMAT = "motionzoo.conventions/1"
+
+#: How a model gets its conventions; every "does not carry its conventions" message ends so.
+ATTACH_HINT = ("build it with motionzoo.build(name, dataset=train), fit it on a MotionSequence "
+               "(model.fit(train)), set model.conventions = motionzoo.Conventions.from_dataset("
+               "train), or load a run directory or preset with motionzoo.load(...)")
+
+
+class ConventionsError(ValueError):
+    """A model lacks the data conventions an operation needs (the message says how to attach them)."""
+
+
+def missing_conventions(source: str, needs: str) -> ConventionsError:
+    """The one error for a model that carries no conventions where ``needs`` them.
+
+    Args:
+        source: what the model is (``"generate: the model"``, a file name, ...).
+        needs: what the conventions are needed for.
+
+    Example:
+        >>> str(missing_conventions("the model", "a BVH seed")).split(" (")[0]
+        'the model does not carry its conventions'
+    """
+    return ConventionsError(f"{source} does not carry its conventions (normaliser, representation, "
+                            f"skeleton, fps, window, cm per unit); {needs}. To attach them, "
+                            f"{ATTACH_HINT}")
 
 
 class Conventions:
@@ -126,17 +151,25 @@ class Conventions:
     def from_dataset(cls, dataset: Any, config: Mapping[str, Any] | None = None) -> "Conventions":
         """The conventions of a model trained on ``dataset`` (a ``MotionSequence``).
 
+        The dataset's own values are what the model sees, so they win; the config fills in only
+        what the dataset does not say (its ``data.window`` and ``data.representation``).
+
         Args:
-            dataset: gives the normaliser, skeleton, fps, window and cm_per_unit.
-            config: the zoo config (its ``data.representation``; default the dataset's).
+            dataset: gives the normaliser, skeleton, fps, window, representation and cm_per_unit.
+            config: the zoo config (its ``data`` section), for what the dataset lacks.
+
+        Example:
+            >>> model.conventions = Conventions.from_dataset(train)          # doctest: +SKIP
         """
         data = dict((config or {}).get("data") or {})
+        window = getattr(dataset, "window", None)
+        representation = getattr(dataset, "representation", None)
         return cls(normalizer=getattr(dataset, "normalizer", None),
                    skeleton=getattr(dataset, "skeleton", None),
                    fps=getattr(dataset, "fps", None),
-                   window=data.get("window", getattr(dataset, "window", None)),
-                   representation=data.get("representation",
-                                            getattr(dataset, "representation", "global")),
+                   window=data.get("window") if window is None else window,
+                   representation=(data.get("representation", "global")
+                                   if not isinstance(representation, str) else representation),
                    cm_per_unit=getattr(dataset, "cm_per_unit", None),
                    up_axis=getattr(dataset, "up_axis", "y"))
 

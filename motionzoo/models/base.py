@@ -59,7 +59,9 @@ class MotionModel(keras.Model):
         conventions: the data conventions generation needs (a
             :class:`motionzoo.conventions.Conventions` or its ``get_config()`` mapping):
             normaliser, skeleton, frame rate, window, representation, cm per unit. Saved in
-            the ``.keras`` file as plain data; ``motionzoo.train_run`` sets them, and
+            the ``.keras`` file (and every ``ModelCheckpoint``) as plain data;
+            ``motionzoo.build(..., dataset=train)``, ``model.fit(train)`` on a
+            ``MotionSequence`` and ``motionzoo.train_run`` set them, and
             :func:`motionzoo.generate` uses them by default. May be set later
             (``model.conventions = ...``).
         **kwargs: ``keras.Model`` arguments (``name``, ...).
@@ -126,6 +128,38 @@ class MotionModel(keras.Model):
             value = Conventions.from_config(value)
         # object.__setattr__: Keras' attribute tracking has nothing to track here
         object.__setattr__(self, "_conventions", value)
+
+    def fit(self, x=None, y=None, *args, **kwargs):
+        """``keras.Model.fit``; on a :class:`motionzoo.data.MotionSequence` the model first takes
+        that data's conventions (``model.conventions``: normaliser, representation, skeleton, fps,
+        window, cm per unit), so every checkpoint written during the fit and ``model.save``
+        carry them and :func:`motionzoo.generate` can take a BVH seed.
+
+        A model is what it was trained on: conventions already attached are replaced by those of
+        the sequence it is fitted on. Other inputs (arrays, ``tf.data``, generators) leave them
+        as they are.
+
+        Raises:
+            ValueError: the sequence's frames have another number of features than the model's.
+
+        Example:
+            >>> model = motionzoo.build("lstm3_small", input_dim=train.n_features)  # doctest: +SKIP
+            >>> model.fit(train, epochs=1)                                        # doctest: +SKIP
+            >>> model.conventions.fps == train.fps                                # doctest: +SKIP
+            True
+        """
+        from motionzoo.conventions import Conventions
+        from motionzoo.data.sequence import MotionSequence
+
+        if isinstance(x, MotionSequence):
+            if self.input_dim is not None and int(x.n_features) != self.input_dim:
+                raise ValueError(
+                    f"{type(self).__name__}.fit: the MotionSequence has {x.n_features} values per "
+                    f"frame ({x.representation} representation, {x.n_joints} joints), the model "
+                    f"takes {self.input_dim}; build the model for this data with "
+                    f"motionzoo.build(name, dataset=train)")
+            self.conventions = Conventions.from_dataset(x, self.zoo_config)
+        return super().fit(x, y, *args, **kwargs)
 
     def build(self, input_shape):
         shape = tuple(input_shape)

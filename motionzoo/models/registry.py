@@ -458,10 +458,15 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
         name_or_config: a registered name (``"lstm3"``), a path to a YAML config, or a dict.
         input_dim: features per frame (3J). Defaults to ``dataset.n_features`` or to
             ``3 * n_joints`` of ``skeleton``.
-        window: window length recorded on the model; defaults to the config's ``data.window``.
+        window: window length recorded on the model; defaults to ``dataset.window``, else to
+            the config's ``data.window``.
         compile: compile with the config's optimizer and loss.
-        dataset: optional ``MotionSequence``; gives ``input_dim``, the skeleton and the
-            normaliser when they are not passed.
+        dataset: optional ``MotionSequence`` (the training data); gives ``input_dim``, the
+            window, the skeleton and the normaliser when they are not passed, and the model
+            carries its conventions (``model.conventions``: normaliser, representation, skeleton,
+            fps, window, cm per unit), so ``motionzoo.generate(model, "take.bvh", n)`` works
+            and ``model.save`` / ``ModelCheckpoint`` files keep them. A warning says when its
+            representation, fps or targets differ from the entry's ``data`` section.
         skeleton: optional ``Skeleton`` (``.names``, ``.parents``, ``.offsets``); needed by
             ``lstm3_fk``.
         normalizer: optional fitted ``Normalizer`` the data are in (``lstm3_fk`` maps its
@@ -475,6 +480,9 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
     Example:
         >>> model = build("lstm3", input_dim=192, units=256)           # doctest: +SKIP
         >>> model.count_params()                                       # doctest: +SKIP
+        >>> model = build("lstm3_small", dataset=train)                # doctest: +SKIP
+        >>> model.fit(train, epochs=10)                                # doctest: +SKIP
+        >>> motionzoo.generate(model, "take.bvh", 400)                 # doctest: +SKIP
     """
     cfg = apply_overrides(resolve_config(name_or_config), overrides)
     if dataset is not None:
@@ -482,6 +490,9 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
         normalizer = normalizer if normalizer is not None else getattr(dataset, "normalizer", None)
         if input_dim is None:
             input_dim = int(dataset.n_features)
+        if window is None and getattr(dataset, "window", None) is not None:
+            window = int(dataset.window)   # the windows the model is trained on
+        _warn_data_differences(cfg, dataset)
     if input_dim is None:
         if skeleton is None:
             raise ConfigError(f"build({cfg['name']!r}): pass input_dim=, dataset= or skeleton= "
@@ -500,4 +511,30 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
         # Build the optimizer's slots now: a model saved before training then reloads its
         # optimizer state without Keras' "Skipping variable loading for optimizer" warning.
         model.optimizer.build(model.trainable_variables)
+    if dataset is not None and hasattr(type(model), "conventions"):
+        from motionzoo.conventions import Conventions
+
+        # what generation needs (normaliser, skeleton, fps, ...), saved in every .keras file
+        model.conventions = Conventions.from_dataset(dataset, cfg)
     return model
+
+
+def _warn_data_differences(cfg: Mapping, dataset: Any) -> None:
+    """Warn when ``dataset`` is not the data the entry's ``data`` section asks for (the model
+    is trained on, and its conventions record, the dataset's)."""
+    data = cfg.get("data") or {}
+    found = []
+    for key in ("representation", "fps", "targets"):
+        want, have = data.get(key), getattr(dataset, key, None)
+        if want is None or have is None:
+            continue
+        same = abs(float(want) - float(have)) <= 1e-6 * abs(float(want)) if key == "fps" \
+            else str(want) == str(have)
+        if not same:
+            found.append(f"{key} {have!r} (the entry's: {want!r})")
+    if found:
+        warnings.warn(f"build({cfg.get('name')!r}): the dataset has {', '.join(found)}; the model "
+                      f"is trained on the dataset's data and its conventions record them. Make "
+                      f"the dataset as the entry says (MotionSequence(..., "
+                      f"{', '.join(f'{k.split()[0]}=...' for k in found)})) to get the recipe",
+                      stacklevel=3)
