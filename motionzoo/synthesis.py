@@ -220,7 +220,12 @@ def generate(
             which ``mode="stateful"`` needs, and carry their conventions.
         seed: a :class:`motionzoo.Motion` or the path of a BVH file (the seed window is
             ``window`` frames from frame ``start``, after resampling to the model's fps), or
-            raw (un-normalised) global positions: (N, T, 3J) seed windows or one (T, 3J) window.
+            raw (un-normalised) global positions: (N, T, 3J) seed windows or one (T, 3J) window
+            (joint positions (N, T, J, 3) or (T, J, 3) are taken too, and the result comes back
+            in the same layout). A Motion / BVH seed needs a model that carries its conventions
+            (``motionzoo.build(name, dataset=train)``, ``model.fit(train)`` on a
+            ``MotionSequence``, ``motionzoo.load``); without them generate raises
+            :class:`motionzoo.conventions.ConventionsError` saying how to attach them.
         n_frames: how many frames to generate per seed (>= 0).
         mode: ``"window"`` (the paper's scheme, re-runs the whole window per frame),
             ``"stateful"`` (one recurrent step per frame; about T times faster), or
@@ -260,8 +265,10 @@ def generate(
 
     Raises:
         ValueError: bad seed shape / values, a seed lacking the model's joints or too short for
-            its window, unknown ``mode``, negative ``n_frames``, or ``mode="stateful"`` for a
-            model without ``step``.
+            its window, frames with another number of values than the model takes, unknown
+            ``mode``, negative ``n_frames``, or ``mode="stateful"`` for a model without ``step``.
+        motionzoo.conventions.ConventionsError: (a ValueError) a Motion / BVH seed for a model
+            without conventions, or an array seed that does not fit such a model.
 
     Example:
         >>> model = motionzoo.load("lstm3_long_small")                      # doctest: +SKIP
@@ -282,9 +289,12 @@ def generate(
     if normalizer is None and conv is not None:
         normalizer = conv.normalizer
     motion_seed = _is_motion_seed(seed)
-    skeleton, fps = None, None
+    skeleton, fps, joint_layout = None, None, False
     if motion_seed:
+        _require_conventions(conv, seed)
         seed, skeleton, fps = seed_window(model, seed, start=start)
+    else:
+        seed, joint_layout = _features_seed(model, conv, seed)
     if isinstance(representation, str):
         from motionzoo.data.representation import make_representation
 
@@ -301,7 +311,7 @@ def generate(
                               representation=representation, parents=parents,
                               constrain_bones=constrain_bones)
     if not motion_seed:
-        return frames
+        return to_joints(frames) if joint_layout else frames
     from motionzoo.bvh import positions_to_bvh
 
     whole = np.concatenate([seed, frames]) if include_seed else frames
@@ -313,6 +323,56 @@ def _is_motion_seed(seed: Any) -> bool:
     from motionzoo.bvh import Motion
 
     return isinstance(seed, (Motion, str, os.PathLike))
+
+
+def _require_conventions(conv: Any, seed: Any) -> None:
+    """A Motion / BVH seed needs the model's conventions: refuse one clearly without them."""
+    from motionzoo.conventions import missing_conventions
+
+    if conv is None:
+        what = f"seed {seed}" if isinstance(seed, (str, os.PathLike)) else "a Motion seed"
+        raise missing_conventions(
+            "generate: the model", f"{what} must be put into the units, representation, joint "
+            f"order and frame rate it was trained on, and only they say which (raw arrays in "
+            f"the model's own units, (N, T, 3J), need none)")
+
+
+def _model_input_shape(model: Any) -> tuple[int | None, int | None]:
+    """``(window or None, features or None)`` the model's input declares, where it says."""
+    dim = getattr(model, "input_dim", None)
+    if isinstance(dim, int) and not isinstance(dim, bool):
+        return None, dim
+    try:
+        shape = tuple(model.inputs[0].shape)
+    except Exception:  # noqa: BLE001 - a subclassed or unbuilt model declares nothing
+        return None, None
+    if len(shape) != 3:
+        return None, None
+    return (None if shape[1] is None else int(shape[1])), (None if shape[2] is None else int(shape[2]))
+
+
+def _features_seed(model: Any, conv: Any, seed: Any) -> tuple[Any, bool]:
+    """An array seed as (N, T, 3J) / (T, 3J) features; ``(T, J, 3)`` and ``(N, T, J, 3)`` joint
+    positions are converted (the second value says so, to return the same layout)."""
+    arr = np.asarray(seed)
+    if arr.ndim < 3 or arr.shape[-1] != 3:
+        return seed, False
+    if arr.ndim == 4:
+        return to_features(arr, name="generate: seed"), True
+    if arr.ndim != 3:
+        return seed, False
+    joints = conv.skeleton.n_joints if conv is not None and conv.skeleton is not None else None
+    if joints is None and (conv is None or conv.representation is None):
+        width = _model_input_shape(model)[1]
+        joints = width // 3 if width is not None and width % 3 == 0 else None
+    if joints is None or joints == 1:
+        return seed, False
+    if arr.shape[1] != joints:
+        raise ValueError(f"generate: a seed of shape {arr.shape} fits neither layout: as (T, J, 3) "
+                         f"joint positions it has {arr.shape[1]} joints, the model has {joints}; as "
+                         f"(N, T, 3J) frames it has 3 values per frame, the model takes "
+                         f"{3 * joints} (3 x {joints} joints)")
+    return to_features(arr, name="generate: seed"), True
 
 
 def seed_window(model: Any, seed: Any, *, start: int = 0) -> tuple[np.ndarray, Any, float]:
@@ -417,6 +477,7 @@ def _generate_arrays(
     if representation is not None:
         arr, anchor = representation.encode(arr)
     n_seeds, length, dim = arr.shape
+    _check_input_shape(model, arr.shape, global_dim, representation)
     projector = None
     if constrain_bones:
         projector = _projector(arr, representation, parents, normalizer, dim)
@@ -461,6 +522,27 @@ def _generate_arrays(
             f"longer or with a lower learning rate, or check the model",
             frame=first, frames=result[0] if single else result)
     return result[0] if single else result
+
+
+def _check_input_shape(model: Any, shape: tuple, global_dim: int, representation: Any) -> None:
+    """Refuse seed frames the model cannot take, before it runs (not a backend shape error)."""
+    from motionzoo.conventions import get_conventions, missing_conventions
+
+    window, dim = _model_input_shape(model)
+    if (dim is None or dim == shape[2]) and (window is None or window == shape[1]):
+        return
+    if dim is not None and dim != shape[2]:
+        enc = "" if representation is None else f" ({global_dim} global values encoded)"
+        joints = f" = 3 x {dim // 3} joints" if dim % 3 == 0 and representation is None else ""
+        found = (f"the model takes {dim} values per frame{joints}, the seed has "
+                 f"{shape[2]}{enc}; seeds are (N, T, 3J) or (T, 3J) joint-major positions, or "
+                 f"(T, J, 3) / (N, T, J, 3)")
+    else:
+        found = f"the model takes {window}-frame windows, the seed has {shape[1]} frames"
+    if get_conventions(model) is None:
+        raise missing_conventions(f"generate: {found}. The model", "an array seed is fed to it "
+                                  "as it is, so it must be in the model's own units and layout")
+    raise ValueError(f"generate: {found}")
 
 
 class GenerationDiverged(ValueError):
