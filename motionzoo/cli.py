@@ -488,7 +488,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--devices", type=_whole_number(1), default=None, metavar="N",
                    help="data-parallel training in N processes on this machine (torch's "
                         "launcher; batch_size is the global batch); across machines use torchrun "
-                        "-m motionzoo train ... instead")
+                        "-m motionzoo train ... instead. At most one per GPU (CUDA) or CPU core")
+    p.add_argument("--oversubscribe", action="store_true",
+                   help="with --devices: allow more processes than GPUs / CPU cores (with a warning)")
     p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="config overrides")
     p.set_defaults(func=cmd_train)
 
@@ -548,7 +550,7 @@ def _without_devices(argv: Sequence[str]) -> list[str]:
             skip = False
         elif item == "--devices":
             skip = True
-        elif not item.startswith("--devices="):
+        elif not item.startswith("--devices=") and item != "--oversubscribe":
             out.append(item)
     return out
 
@@ -559,6 +561,14 @@ def _launch_devices(args: argparse.Namespace, argv: Sequence[str]) -> int:
         print(f"motionzoo {args.command}: error: --devices starts its own processes; under "
               f"torchrun (WORLD_SIZE={os.environ['WORLD_SIZE']}) leave it out", file=sys.stderr)
         return EXIT_USAGE
+    try:
+        warning = distributed.check_devices(args.devices,
+                                            oversubscribe=getattr(args, "oversubscribe", False))
+    except distributed.DistributedError as error:
+        print(f"motionzoo {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    if warning:
+        print(f"motionzoo {args.command}: warning: {warning}", file=sys.stderr)
     child = _without_devices(argv)
     if args.devices == 1:
         return main(child)

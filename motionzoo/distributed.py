@@ -49,7 +49,7 @@ import keras
 __all__ = ["World", "DistributedError", "PeerStopped", "peer_errors", "world", "is_distributed",
            "is_main", "setup", "teardown",
            "broadcast_object", "any_true", "barrier", "SyncLogs", "SyncStop", "launch",
-           "TIMEOUT_ENV", "DEFAULT_TIMEOUT_S"]
+           "available_devices", "check_devices", "TIMEOUT_ENV", "DEFAULT_TIMEOUT_S"]
 
 TIMEOUT_ENV = "MOTIONZOO_DIST_TIMEOUT"
 #: set by :func:`launch` for its processes: how many ``--devices`` started them
@@ -159,6 +159,10 @@ def setup() -> World:
             backend = "nccl"
         else:
             backend = "gloo"
+        # one line per process as it comes up (importing torch and Keras takes a while each;
+        # the group forms only once every process is here)
+        print(f"motionzoo: process {here.rank} of {here.size} is up (pid {os.getpid()}, "
+              f"{device}); joining the process group", file=sys.stderr, flush=True)
         try:
             dist.init_process_group(backend=backend, rank=here.rank, world_size=here.size,
                                     timeout=_timeout())
@@ -296,6 +300,60 @@ class SyncStop(keras.callbacks.Callback):
 
 
 # ------------------------------------------------------------------ the local launcher
+def available_devices() -> tuple[int, str]:
+    """How many devices this machine can give data-parallel processes, and what they are.
+
+    GPUs where Keras computes on CUDA (``torch.cuda.device_count()``), otherwise the CPU cores
+    this process may run on (``os.sched_getaffinity``, so a container's or ``taskset``'s limit
+    counts; ``os.cpu_count()`` where that does not exist).
+
+    Returns:
+        ``(count, "GPU(s)" or "CPU core(s)")``.
+
+    Example:
+        >>> count, kind = available_devices()    # doctest: +SKIP
+        >>> count, kind                          # doctest: +SKIP
+        (2, 'CPU cores')
+    """
+    import torch
+
+    if torch.cuda.is_available() and _keras_device().startswith("cuda"):
+        count = int(torch.cuda.device_count())
+        return count, "GPU" if count == 1 else "GPUs"
+    try:
+        count = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        count = os.cpu_count() or 1
+    return count, "CPU core" if count == 1 else "CPU cores"
+
+
+def check_devices(nproc: int, *, oversubscribe: bool = False) -> str | None:
+    """Refuse more processes than :func:`available_devices` (one process per device).
+
+    Args:
+        nproc: processes asked for (``--devices N``).
+        oversubscribe: allow more processes than devices; a warning is returned instead.
+
+    Returns:
+        None, or the warning to print when ``oversubscribe`` lets ``nproc`` exceed the devices.
+
+    Raises:
+        DistributedError: ``nproc`` exceeds the devices and ``oversubscribe`` is false.
+
+    Example:
+        >>> check_devices(1)     # one process always fits
+    """
+    count, kind = available_devices()
+    if int(nproc) <= count:
+        return None
+    if not oversubscribe:
+        raise DistributedError(f"--devices {nproc}: this machine has {count} {kind}, one per "
+                               f"process; pass --devices {count} or less (or --oversubscribe to "
+                               f"start {nproc} processes anyway, each far slower)")
+    return (f"--devices {nproc} with --oversubscribe: {nproc} processes share {count} {kind}; "
+            f"each runs at about {count}/{nproc} of the speed of one alone")
+
+
 def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))

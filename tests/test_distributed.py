@@ -147,6 +147,62 @@ def test_devices_under_torchrun_is_a_usage_error(monkeypatch, capsys):
     assert "--devices starts its own processes" in capsys.readouterr().err
 
 
+def test_devices_beyond_the_machine_are_refused_without_starting_processes(monkeypatch, capsys):
+    # issue 21 #2: --devices 99 on 2 cores started 99 workers
+    started = []
+    monkeypatch.setattr(distributed, "available_devices", lambda: (2, "CPU cores"))
+    monkeypatch.setattr(distributed, "launch", lambda args, n: started.append((list(args), n)) or 0)
+    argv = ["train", "lstm1_small", "--synthetic", "--out", "x", "--devices", "99"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert started == [] and len(err) == 1
+    assert "--devices 99: this machine has 2 CPU cores, one per process; pass --devices 2 or " \
+           "less (or --oversubscribe" in err[0]
+    assert main(["train", "lstm1_small", "--synthetic", "--out", "x", "--devices", "2"]) == 0
+    assert started == [(["train", "lstm1_small", "--synthetic", "--out", "x"], 2)]
+    # --oversubscribe: a warning, then the processes
+    assert main([*argv, "--oversubscribe"]) == 0
+    assert started[-1] == (["train", "lstm1_small", "--synthetic", "--out", "x"], 99)
+    assert "warning: --devices 99 with --oversubscribe: 99 processes share 2 CPU cores" in \
+        capsys.readouterr().err
+
+
+def test_available_devices_are_the_cores_this_process_may_use_or_the_gpus(monkeypatch):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 3, 5})
+    assert distributed.available_devices() == (3, "CPU cores")
+    with pytest.raises(distributed.DistributedError, match="this machine has 3 CPU cores"):
+        distributed.check_devices(4)
+    assert distributed.check_devices(3) is None
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
+    monkeypatch.setattr(distributed, "_keras_device", lambda: "cuda:0")
+    assert distributed.available_devices() == (1, "GPU")
+    with pytest.raises(distributed.DistributedError, match="this machine has 1 GPU, one per"):
+        distributed.check_devices(2)
+
+
+def test_each_process_says_it_is_up_before_it_waits_for_the_others(monkeypatch, capsys):
+    import torch.distributed as dist
+
+    for name, value in (("WORLD_SIZE", "3"), ("RANK", "2"), ("LOCAL_RANK", "2"),
+                        ("MASTER_ADDR", "127.0.0.1"), ("MASTER_PORT", "1")):
+        monkeypatch.setenv(name, value)
+
+    def refuse(**kwargs):
+        raise RuntimeError("no group in this test")
+
+    monkeypatch.setattr(dist, "init_process_group", refuse)
+    with pytest.raises(distributed.DistributedError, match="rank 2 of 3 could not join"):
+        distributed.setup()
+    err = capsys.readouterr().err.strip().splitlines()
+    device = distributed._keras_device()
+    assert err == [f"motionzoo: process 2 of 3 is up (pid {os.getpid()}, {device}); joining the "
+                   f"process group"]
+
+
 # ------------------------------------------------------------------ real processes
 @pytest.mark.slow
 def test_two_processes_reach_the_weights_of_one_with_the_whole_batch(tmp_path):
