@@ -136,6 +136,22 @@ def _whole_number(minimum: int):
     return parse
 
 
+_MAX_SEED = 2**32 - 1   # numpy's and keras.utils.set_random_seed's range
+
+
+def _random_seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= _MAX_SEED:
+        raise argparse.ArgumentTypeError(f"expected a whole number in [0, {_MAX_SEED}], found {text!r}")
+    return value
+
+
+_random_seed.__name__ = "random seed"
+
+
 def _positive(text: str) -> float:
     try:
         value = float(text)
@@ -473,7 +489,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cm-per-unit", type=_positive, default=None,
                    help="centimetres per BVH unit, for IJV/MID in cm (default: unknown, so metrics are "
                         "in the data's units; 1 for --synthetic)")
-    p.add_argument("--seed", type=int, default=None, help="split and shuffle seed (default 0)")
+    p.add_argument("--seed", type=_random_seed, default=None,
+                   help=f"split and shuffle seed, 0..{_MAX_SEED} (default 0)")
     p.add_argument("--val", type=_held_out, default=None,
                    help="validation windows (an int) or fraction (default 500, or 0.1 for small data)")
     p.add_argument("--test", type=_held_out, default=None,
@@ -533,7 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
                     f"({', '.join(m[0] for m in DEMO_MODELS)}), Table 1, figures, GIF, BVH.")
     p.add_argument("--out", default="demo_out", help="output directory (default demo_out)")
     p.add_argument("--minutes", type=_positive, default=5.0, help="training time for all models together")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_random_seed, default=0, help=f"random seed, 0..{_MAX_SEED}")
     p.set_defaults(func=cmd_demo)
     return parser
 

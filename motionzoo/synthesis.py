@@ -429,6 +429,11 @@ def seed_window(model: Any, seed: Any, *, start: int = 0) -> tuple[np.ndarray, A
         frames = resample(frames, motion.fps, fps)
     window = (conv.window if conv is not None and conv.window else None) \
         or getattr(model, "window", None) or len(frames)
+    if len(frames) < window:
+        raise ValueError(
+            f"generate: {label} is shorter than the model's window: it has {len(frames)} frames at "
+            f"{fps:g} fps, and the model takes a {window}-frame seed window; give a seed of at "
+            f"least {window} frames ({window / fps:.2f} s)")
     if isinstance(start, bool) or int(start) != start or start < 0 or start + window > len(frames):
         raise ValueError(
             f"generate: {label} has {len(frames)} frames at {fps:g} fps; a {window}-frame seed "

@@ -66,3 +66,36 @@ def test_labels_stay_unique_when_even_the_origins_collide(copied_preset, tmp_pat
     entries = [_Entry(str(twin)), _Entry("lstm3_long_small", preset=True), _Entry(str(copied_preset))]
     labels = [_unique_name(e, entries) for e in entries]
     assert labels == ["lstm3_long_small (preset) #1", "lstm3_long_small (preset) #2", "my_preset"]
+
+
+@pytest.mark.parametrize("value", ["-1", "99999999999999999999", "1.5", "abc"])
+def test_a_bad_random_seed_names_seed_and_exits_2(value, tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["train", "lstm1_small", "--synthetic", "--out", str(tmp_path / "r"), "--seed", value])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument --seed: expected a whole number in [0, 4294967295], found {value!r}" in err
+    assert not (tmp_path / "r").exists()
+
+
+def _short_clip(tmp_path, n_frames: int) -> Path:
+    from motionzoo.presets import preset_seed
+
+    lines = preset_seed("lstm3_long_small").read_text().splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("Frames:"))
+    lines[at] = f"Frames: {n_frames}"
+    path = tmp_path / "short.bvh"
+    path.write_text("\n".join(lines[:at + 2 + n_frames]) + "\n")
+    return path
+
+
+def test_a_seed_shorter_than_the_window_is_told_so(tmp_path, capsys):
+    # issue 21 #7: a 40-frame seed for a 60-frame window was told "use --start 0..0"
+    clip = _short_clip(tmp_path, 40)
+    code = main(["generate", "--preset", "lstm3_long_small", "--seed", str(clip), "--frames", "5",
+                 "--out", str(tmp_path / "x.npz")])
+    err = capsys.readouterr().err
+    assert code != 0 and not (tmp_path / "x.npz").exists()
+    assert "is shorter than the model's window: it has 40 frames at 30 fps" in err
+    assert "60-frame seed window; give a seed of at least 60 frames (2.00 s)" in err
+    assert "--start" not in err
