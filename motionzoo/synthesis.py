@@ -490,6 +490,7 @@ def _generate_arrays(
     if normalizer is not None:
         arr = normalizer.transform(arr)
     arr = np.ascontiguousarray(arr, dtype=np.float32)
+    check_output_size(n_frames, n_seeds, max(dim, global_dim))
     result = np.empty((n_seeds, n_frames, dim), dtype=np.float32)
     if n_frames == 0 or n_seeds == 0:
         result = result if representation is None else np.empty((n_seeds, n_frames, global_dim), np.float32)
@@ -548,6 +549,41 @@ def _check_input_shape(model: Any, shape: tuple, global_dim: int, representation
         raise missing_conventions(f"generate: {found}. The model", "an array seed is fed to it "
                                   "as it is, so it must be in the model's own units and layout")
     raise ValueError(f"generate: {found}")
+
+
+# bytes per generated value held at once: the float32 result, its global decoding and the
+# float64 positions a BVH/GIF writer makes of it
+_BYTES_PER_VALUE = 4 + 4 + 8
+
+
+def available_memory() -> int:
+    """Bytes of memory available to this process now (``MemAvailable``; the total elsewhere)."""
+    try:
+        with open("/proc/meminfo") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return 1 << 62
+
+
+def check_output_size(n_frames: int, n_seeds: int, n_features: int) -> None:
+    """Refuse, before anything is generated, an output that cannot fit in memory.
+
+    Raises:
+        ValueError: naming the size needed, the memory available and the most frames that fit.
+    """
+    per_frame = n_seeds * n_features * _BYTES_PER_VALUE
+    need, have = n_frames * per_frame, available_memory()
+    if per_frame and need > have:
+        raise ValueError(f"generate: {n_frames:,} frames of {n_seeds} seed(s) x {n_features} values "
+                         f"need about {need / 2**30:,.1f} GiB; {have / 2**30:.1f} GiB of memory is "
+                         f"available, so at most {have // per_frame:,} frames fit: ask for fewer "
+                         f"frames (or generate in parts, continuing from the last window)")
 
 
 class GenerationDiverged(ValueError):
