@@ -66,8 +66,8 @@ from numpy.typing import ArrayLike
 from motionzoo.layout import to_joints
 
 __all__ = ["Feet", "FootError", "ContactThresholds", "find_feet", "up_index", "contact_thresholds",
-           "detect_contacts", "foot_skate", "ground_penetration", "fix_feet", "GROUND_PERCENTILE",
-           "REST_PERCENTILE", "HEIGHT_MARGIN", "SPEED_MARGIN"]
+           "detect_contacts", "foot_skate", "ground_penetration", "fix_feet", "foot_scores",
+           "GROUND_PERCENTILE", "REST_PERCENTILE", "HEIGHT_MARGIN", "SPEED_MARGIN"]
 
 GROUND_PERCENTILE = 1.0     # percentile of the lowest foot joint's height: the ground
 REST_PERCENTILE = 5.0       # percentile of each foot joint's height above the ground: its rest height
@@ -110,6 +110,7 @@ class ContactThresholds:
         height: (K,) or (N, K) height above the ground below which each foot joint may be in contact.
         speed: () or (N,) horizontal speed (units per second) below which a foot joint may be in contact.
         leg: () or (N,) leg length the margins are measured in.
+        rest: (K,) or (N, K) rest height of each foot joint above the ground.
         fps: frame rate the speeds assume.
         up: index of the up axis (0, 1, 2).
     """
@@ -118,6 +119,7 @@ class ContactThresholds:
     height: np.ndarray
     speed: np.ndarray
     leg: np.ndarray
+    rest: np.ndarray
     fps: float
     up: int
 
@@ -325,9 +327,9 @@ def contact_thresholds(reference: ArrayLike, parents: ArrayLike, joint_names: Se
     height = rest + height_margin * leg[:, None]
     speed = speed_margin * leg
     if not batched:
-        g, height, speed, leg = g[0], height[0], speed[0], leg[0]
+        g, height, speed, leg, rest = g[0], height[0], speed[0], leg[0], rest[0]
     return ContactThresholds(ground=np.asarray(g), height=height, speed=np.asarray(speed),
-                             leg=np.asarray(leg), fps=float(fps), up=u)
+                             leg=np.asarray(leg), rest=rest, fps=float(fps), up=u)
 
 
 def _horizontal(u: int) -> list[int]:
@@ -489,6 +491,54 @@ def ground_penetration(positions: ArrayLike, parents: ArrayLike, joint_names: Se
     return (depth, share) if batched else (float(depth[0]), float(share[0]))
 
 
+def foot_scores(frames: ArrayLike, reference: ArrayLike, parents: ArrayLike,
+                joint_names: Sequence[str] | None = None, *, fps: float, up: Any = "y", feet: Any = None,
+                scale: float = 1.0) -> dict[str, np.ndarray]:
+    """Per-sample foot figures of (generated) frames, with thresholds and ground from real frames.
+
+    What :func:`motionzoo.evaluation.score_motion` puts in the table: each sample's thresholds
+    and ground come from its own reference (e.g. the seed window it continues).
+
+    Args:
+        frames: (N, F, J, 3) or (N, F, 3J) frames to score, F >= 2.
+        reference: (N, T, J, 3) or (N, T, 3J) real frames, one per sample (T >= 2), or one
+            (T, J, 3) / (T, 3J) for all.
+        parents, joint_names, fps, up, feet: as in :func:`detect_contacts`.
+        scale: multiplies lengths (cm per unit).
+
+    Returns:
+        dict of (N,) arrays: ``skate_travel`` (summed horizontal travel over contact steps, in
+        ``scale`` units), ``skate_steps`` (their number), ``contact_share`` (share of (frame,
+        foot joint) pairs in contact), ``penetration`` (mean depth below the ground, ``scale``
+        units), ``below_ground`` (share of frames below). ``skate_travel.sum() /
+        skate_steps.sum()`` is the foot skate of all samples together.
+
+    Example:
+        >>> import numpy as np
+        >>> pos = np.zeros((1, 5, 4, 3)); pos[..., :3, 1] = [100, 50, 0]
+        >>> pos[..., 2] = np.arange(5.0)[:, None] * 0.3                # slides 0.3 per frame
+        >>> s = foot_scores(pos, pos, [-1, 0, 1, 2], ["Hip", "Knee", "Foot_L", "Toe_L"], fps=30,
+        ...                 feet=["Foot_L"])
+        >>> s["skate_travel"].round(6).tolist(), s["skate_steps"].tolist(), s["below_ground"].tolist()
+        ([1.2], [4], [0.0])
+    """
+    parents = _parents(parents)
+    ft = _resolve_feet(parents, joint_names, feet)
+    x, batched = _joints_view(frames, parents.size, "frames")
+    if not batched:
+        raise FootError(f"frames: expected (N, F, J, 3) or (N, F, 3J) samples, found shape "
+                        f"{np.shape(frames)}")
+    th = contact_thresholds(reference, parents, fps=fps, up=up, feet=ft)
+    if np.size(th.ground) not in (1, x.shape[0]):
+        raise FootError(f"reference: expected one sample or {x.shape[0]} samples like frames, "
+                        f"found {np.size(th.ground)}")
+    c = _contacts(x, ft, th)
+    travel, steps = _skate_sums(x[..., ft.joints, :], c, th.up)
+    d = _depth(x, ft, th.ground, th.up)
+    return {"skate_travel": travel * scale, "skate_steps": steps, "contact_share": c.mean(axis=(1, 2)),
+            "penetration": d.mean(axis=1) * scale, "below_ground": (d > 0).mean(axis=1)}
+
+
 def _smooth(w: np.ndarray) -> np.ndarray:
     return w * w * (3.0 - 2.0 * w)
 
@@ -552,6 +602,48 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     return hip + x * u + r * pole, new_ankle
 
 
+def _turn_toe(ankle: np.ndarray, toe: np.ndarray, target: np.ndarray, up: int,
+              cap: np.ndarray | None = None) -> np.ndarray:
+    """The toe on its sphere about the ankle nearest the horizontal target, never lower than it was.
+
+    A target at least as far (horizontally) from the ankle as the toe is now is met, the toe
+    rising to keep the bone's length, but no higher than ``cap`` (..., the height it may rise to
+    while still touching the ground); a nearer one turns the toe about the vertical through the
+    ankle, at its own height and distance. Arrays (..., 3).
+    """
+    horiz = _horizontal(up)
+    length = np.linalg.norm(toe - ankle, axis=-1)
+    rise = ankle[..., up] - toe[..., up]                               # toe height below the ankle
+    radius = np.sqrt(np.maximum(length ** 2 - rise ** 2, 0.0))         # its horizontal distance now
+    aim = target[..., horiz] - ankle[..., horiz]
+    dist = np.linalg.norm(aim, axis=-1)
+    unit = aim / np.maximum(dist, 1e-300)[..., None]
+    reach = np.minimum(np.maximum(dist, radius), length)               # horizontal distance kept
+    if cap is not None:                                                # rising no higher than cap
+        below = np.maximum(ankle[..., up] - np.maximum(cap, toe[..., up]), 0.0)
+        reach = np.minimum(reach, np.maximum(np.sqrt(np.maximum(length ** 2 - below ** 2, 0.0)), radius))
+    new = toe.copy()
+    new[..., horiz] = np.where((dist > 0)[..., None], ankle[..., horiz] + reach[..., None] * unit,
+                               toe[..., horiz])
+    drop = np.sqrt(np.maximum(length ** 2 - reach ** 2, 0.0))
+    new[..., up] = ankle[..., up] - np.where(rise >= 0, drop, -drop)
+    return new
+
+
+def _toes(ft: Feet, parents: np.ndarray, ankle: int) -> list[int]:
+    """Foot joints whose nearest foot joint above them is ``ankle`` (the toes IK turns)."""
+    is_foot = np.zeros(parents.size, dtype=bool)
+    is_foot[ft.joints] = True
+    out = []
+    for j in ft.joints:
+        k = parents[j]
+        while k >= 0 and not is_foot[k]:
+            k = parents[k]
+        if k == ankle:
+            out.append(int(j))
+    return out
+
+
 def fix_feet(positions: ArrayLike, parents: ArrayLike, joint_names: Sequence[str] | None = None, *,
              fps: float, up: Any = "y", feet: Any = None, reference: ArrayLike | None = None,
              ground: ArrayLike | None = None, blend: int | None = None, keep_frames: int = 0,
@@ -563,9 +655,12 @@ def fix_feet(positions: ArrayLike, parents: ArrayLike, joint_names: Sequence[str
     began (its height is kept as it is), fading in over ``blend`` frames before the run and out
     over ``blend`` frames after it so that nothing pops. The knee is solved by two-bone IK: hip
     fixed, bone lengths hip-knee and knee-ankle exactly those of the frame, the knee in the plane
-    of its original direction. Everything below the ankle (toes) moves with the ankle; every
-    other joint is untouched, so every bone keeps its length (IJV is unchanged). A target out of
-    the leg's reach gets as close as the leg allows. Vectorised over samples and frames.
+    of its original direction. Everything below the ankle (toes) moves with the ankle; then each
+    toe in contact is held the same way by turning the ankle-toe bone about the ankle (its length
+    kept; what hangs below the toe moves with it), never lower than it was and no higher than
+    half way to its contact height threshold, so that it stays on the ground. Every other joint
+    is untouched, so every bone keeps its length (IJV is unchanged). A target out of the leg's
+    reach gets as close as the leg allows. Vectorised over samples and frames.
 
     Args:
         positions: (F, J, 3), (N, F, J, 3), (F, 3J) or (N, F, 3J), F >= 2.
@@ -611,6 +706,15 @@ def fix_feet(positions: ArrayLike, parents: ArrayLike, joint_names: Sequence[str
         d_ankle = np.where(moved, new_ankle - out[:, :, a], 0.0)
         out[:, :, below_a] += d_ankle[:, :, None]
         out[:, :, below_k] += d_knee[:, :, None]
+        for t in _toes(ft, parents, int(a)):                   # then each toe turns about the ankle
+            target, weight = _lock_targets(out[:, :, t], c[..., col[t]], int(blend), int(keep_frames), horiz)
+            # the toe may rise half way to its contact threshold: it stays on the ground
+            shape = (x.shape[0], ft.joints.size)
+            half = 0.5 * (np.broadcast_to(th.rest, shape) + np.broadcast_to(th.height, shape))[:, col[t]]
+            cap = (np.broadcast_to(th.ground, (x.shape[0],)) + half)[:, None]
+            new_toe = _turn_toe(out[:, :, a], out[:, :, t], target, th.up, cap)
+            d_toe = np.where((weight > 0)[..., None], new_toe - out[:, :, t], 0.0)
+            out[:, :, _descendants(parents, t)] += d_toe[:, :, None]
     if not batched:
         out = out[0]
     if out.shape != arr.shape:                              # (…, 3J) in, (…, 3J) out

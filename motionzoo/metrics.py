@@ -75,7 +75,7 @@ from motionzoo.layout import to_features, to_joints
 
 __all__ = ["ijv", "mid", "energy", "bone_joints", "bone_lengths", "rigid_links",
            "rigid_links_from_skeleton", "position_error", "retention", "mean_step",
-           "worst_retention", "horizon_frame", "MARTINEZ_HORIZONS_MS"]
+           "worst_retention", "horizon_frame", "MARTINEZ_HORIZONS_MS", "foot_skate", "ground_penetration"]
 
 
 def check_scale(scale: Any, where: str, name: str = "scale") -> float:
@@ -692,3 +692,8 @@ def worst_retention(r: ArrayLike) -> float:
     with np.errstate(divide="ignore"):
         dist = np.abs(np.log(a))
     return float(a[int(np.argmax(dist))])
+
+
+# Foot contact metrics (foot skate, ground penetration) live in motionzoo.feet with the contact
+# detection and foot locking they share; re-exported here beside IJV.
+from motionzoo.feet import foot_skate, ground_penetration  # noqa: E402
