@@ -10,6 +10,11 @@ back a model that :func:`motionzoo.generate` can use without a run directory::
     motion = motionzoo.generate(model, "walk.bvh", 1000)
     motionzoo.write_bvh("walk_continued.bvh", motion)
 
+A model built in Python gets them from its training data: ``motionzoo.build(name,
+dataset=train)`` and ``model.fit(train)`` on a ``MotionSequence`` attach them, and every
+``model.save`` / ``keras.callbacks.ModelCheckpoint`` file keeps them. A model without them
+refuses a BVH / Motion seed with :class:`ConventionsError` (see :func:`missing_conventions`).
+
 Example:
     >>> import numpy as np
     >>> from motionzoo.bvh import Skeleton
