@@ -4,8 +4,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import REAL_FAMILIES
 from motionzoo.bvh import Motion, Skeleton, euler_to_matrix, matrix_to_euler, read_bvh
-from motionzoo.bvh.ik import _kabsch, _min_rotation, positions_to_bvh, positions_to_channels
+from motionzoo.bvh.ik import (
+    _kabsch,
+    _min_rotation,
+    consensus_skeleton,
+    positions_to_bvh,
+    positions_to_channels,
+    translation_carriers,
+)
 
 MAX_FRAMES = 240  # per file, spread over the whole take, keeps the 46-file sweep fast
 
@@ -159,3 +167,124 @@ def test_bad_input(tmp_path):
     with pytest.raises(ValueError, match="frame_time"):
         positions_to_bvh(np.zeros((4, 9)), sk, tmp_path / "x.bvh", frame_time=0)
     assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------- rotations the positions leave open
+
+def _local_rotations(motion: Motion) -> np.ndarray:
+    """(J, F, 3, 3) local rotation of every joint, from the channels."""
+    sk = motion.skeleton
+    lay = sk.layout()
+    out = []
+    for j in range(sk.n_joints):
+        cols = lay["rot_index"][j]
+        angles = np.where(cols >= 0, motion.channels[:, np.maximum(cols, 0)], 0.0)
+        out.append(euler_to_matrix(angles, "".join("XYZ"[a] for a in lay["rot_perm"][j])))
+    return np.stack(out)
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    tr = np.einsum("...ik,...ik->...", a, b)
+    return np.degrees(np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0)))
+
+
+BANDAI = "bandai_namco_dataset1/dataset-1_walk_normal_001.bvh"
+
+
+@pytest.mark.parametrize("with_reference", [True, False])
+def test_bandai_root_keeps_its_rotation(bvh_dir, tmp_path, with_reference):
+    # joint_Root never rotates in the data; its only child Hips carries its own translation, so
+    # the positions do not determine the root's rotation (before: a median of 67 degrees)
+    motion = _subsample(read_bvh(bvh_dir / BANDAI))
+    pos = motion.positions()
+    ref = motion if with_reference else False
+    positions_to_bvh(pos, motion, tmp_path / "rt.bvh", reference=ref)
+    back = read_bvh(tmp_path / "rt.bvh")
+    assert np.abs(motion.channels[:, 3:6]).max() == 0.0
+    assert np.abs(back.channels[:, 3:6]).max() <= 1e-6
+    assert np.abs(back.positions() - pos).max() / _extent(pos) <= 1e-5
+    assert translation_carriers(motion.skeleton, pos, motion if with_reference else None) == ["Hips"]
+
+
+@pytest.mark.parametrize("rel", [f for f, _ in REAL_FAMILIES])
+def test_round_trip_with_reference_keeps_every_rotation(bvh_dir, tmp_path, rel):
+    # with the take itself as reference, rotations come back as the file has them (before: the
+    # CMU hips 14.7 degrees off, through the zero-offset LHipJoint) and positions stay exact
+    motion = _subsample(read_bvh(bvh_dir / rel))
+    pos = motion.positions()
+    positions_to_bvh(pos, motion, tmp_path / "rt.bvh")
+    back = read_bvh(tmp_path / "rt.bvh")
+    assert np.abs(back.positions() - pos).max() / _extent(pos) <= 1e-5
+    worst = _angle_deg(_local_rotations(back), _local_rotations(motion)).max()
+    assert worst < 1e-3, f"{rel}: a local rotation is {worst:.3g} degrees off the file's"
+
+
+def test_single_child_keeps_the_reference_twist():
+    sk = Skeleton(["root", "a", "b"], [-1, 0, 1], [[0, 0, 0], [0, 10, 0], [0, 10, 0]],
+                  [ROOT6, ROT3, ROT3])
+    # the reference twists "a" by 30 degrees about its bone (y) and bends it 20 degrees about z
+    ref_channels = np.zeros((1, 12))
+    ref_channels[0, 6:9] = [20.0, 0.0, 30.0]             # Z X Y of "a"
+    ref = Motion(sk, ref_channels, 1 / 30)
+    pos = ref.positions()
+    # same positions: the twist comes back exactly; without the reference it is lost (0)
+    np.testing.assert_allclose(positions_to_channels(pos, sk, ref)[0, 6:9], [20, 0, 30], atol=1e-9)
+    free = euler_to_matrix(positions_to_channels(pos, sk)[0, 6:9], "ZXY")
+    np.testing.assert_allclose(free @ [0, 10, 0], euler_to_matrix(ref_channels[0, 6:9], "ZXY") @ [0, 10, 0],
+                               atol=1e-9)
+    assert _angle_deg(free, euler_to_matrix(ref_channels[0, 6:9], "ZXY")) > 29
+    # moved positions (b bent further): the bone points where b is, with the reference's twist kept
+    bent = pos.copy()
+    bent[0, 2] = bent[0, 1] + 10 * np.array([-np.sin(np.radians(60)), np.cos(np.radians(60)), 0])
+    ch = positions_to_channels(np.concatenate([pos, bent]), sk, ref)   # frame 1 uses the last ref frame
+    R = euler_to_matrix(ch[1, 6:9], "ZXY")
+    np.testing.assert_allclose(R @ [0, 10, 0], bent[0, 2] - bent[0, 1], atol=1e-9)
+    twist = euler_to_matrix(np.array([0.0, 0.0, 30.0]), "ZXY")          # 30 degrees about y
+    swing = R @ twist.T
+    np.testing.assert_allclose(swing @ [0, 1, 0] @ [0, 0, 1], 0.0, atol=1e-9)  # a pure swing in x-y
+    np.testing.assert_allclose(ch[1, 6:9], [60, 0, 30], atol=1e-9)
+
+
+def test_written_rest_is_the_reference_not_a_frame(bvh_dir):
+    # 77 of Bandai's files hold a frame's position as the Hips OFFSET; the rig's rest is 0 93.92 -3
+    good = read_bvh(bvh_dir / BANDAI)
+    bad = read_bvh(bvh_dir / "bandai_namco_dataset1" / "dataset-1_bow_active_001.bvh")
+    hips = good.skeleton.index("Hips")
+    assert np.allclose(bad.skeleton.offsets[hips], [0.847027, 93.984, -452.225])
+    pos = good.positions()[:50]
+    ref = Motion(good.skeleton, good.channels[:50], 1 / 30)
+    written = positions_to_bvh(pos, bad.skeleton, None, reference=ref)
+    np.testing.assert_array_equal(written.skeleton.offsets[hips], good.skeleton.offsets[hips])
+    np.testing.assert_allclose(written.positions(), pos, atol=1e-6 * _extent(pos))
+    # other offsets stay the skeleton's; without a reference nothing changes
+    np.testing.assert_array_equal(np.delete(written.skeleton.offsets, hips, 0),
+                                  np.delete(bad.skeleton.offsets, hips, 0))
+    assert positions_to_bvh(pos, bad.skeleton, None).skeleton is bad.skeleton
+    # over several files the majority rest wins, whichever file comes first
+    assert np.array_equal(consensus_skeleton([bad.skeleton, good.skeleton, good.skeleton]).offsets[hips],
+                          good.skeleton.offsets[hips])
+    assert consensus_skeleton([bad.skeleton, good.skeleton]) is bad.skeleton      # a tie: the first
+
+
+def test_training_skeleton_has_the_rigs_rest(bvh_dir, tmp_path):
+    from motionzoo.data.sources import load_source
+
+    files = [bvh_dir / "bandai_namco_dataset1" / f for f in
+             ("dataset-1_bow_active_001.bvh", "dataset-1_walk_normal_001.bvh",
+              "dataset-1_run_musical_001.bvh")]
+    store = load_source([str(f) for f in files], window=10, cache_dir=False, verbose=0)
+    np.testing.assert_array_equal(store.skeleton.offsets[1], [0, 93.9241, -3])
+
+
+def test_generated_take_keeps_the_seeds_root_and_rest(tmp_path):
+    import motionzoo
+    from motionzoo.presets import preset_seed
+
+    model = motionzoo.load("lstm3_long_small")
+    seed = read_bvh(preset_seed("lstm3_long_small"))
+    assert not np.allclose(model.conventions.skeleton.offsets[1], seed.skeleton.offsets[1])  # -452
+    out = motionzoo.generate(model, seed, 60, include_seed=True)
+    assert np.abs(out.channels[:, 3:6]).max() <= 1e-6          # joint_Root does not turn
+    np.testing.assert_array_equal(out.skeleton.offsets[1], seed.skeleton.offsets[1])  # 0 93.92 -3
+    tail = motionzoo.generate(model, seed, 30)                  # without the seed frames too
+    assert np.abs(tail.channels[:, 3:6]).max() <= 1e-6

@@ -24,6 +24,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from motionzoo._progress import resolve_verbose
+from motionzoo.bvh.ik import consensus_skeleton
 from motionzoo.bvh.skeleton import Skeleton
 from motionzoo.data.cache import PositionCache, file_digest
 from motionzoo.data.framerate import resample
@@ -373,6 +374,16 @@ def _select_joints(skeletons: list[Any], names: list[str], joints: Any, min_shar
     return out
 
 
+def _short_files_summary(names: Sequence[str], lengths: Sequence[int], shown: int = 3) -> str:
+    """'A-B frames long: x.bvh (A frames), ... and K more': short, however many files."""
+    if not names:
+        return "none"
+    span = f"{min(lengths)}" if min(lengths) == max(lengths) else f"{min(lengths)}-{max(lengths)}"
+    listed = ", ".join(f"{Path(n).name} ({k} frames)" for n, k in zip(names[:shown], lengths[:shown]))
+    more = f" and {len(names) - shown} more" if len(names) > shown else ""
+    return f"{span} frames long: {listed}{more}"
+
+
 def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | None = None,
                 joints: Any = None, cache_dir: Any = None, verbose: Any = "auto",
                 workers: int = 1, joint_map: Any = None, min_shared: float = 0.5) -> MotionStore:
@@ -456,24 +467,29 @@ def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | 
         if sel is None:
             # a file with 0 frames stays (0, 3J) and is skipped below like any short file
             arrays = [np.ascontiguousarray(to_features(p)) for p in positions]
-            skeleton = skeletons[0]
+            # the rig's rest: the OFFSET most files give a joint whose position channels replace it
+            skeleton = consensus_skeleton(skeletons)
         else:
             arrays = [np.ascontiguousarray(to_features(p[:, s]))
                       for p, s in zip(positions, sel)]
-            skeleton = skeletons[0].subset([skeletons[0].names[j] for j in sel[0]])
+            skeleton = consensus_skeleton([sk.subset([sk.names[j] for j in s])
+                                           for sk, s in zip(skeletons, sel)])
         rates = np.array([1.0 / ft if ft > 0 else np.nan for ft in frame_times])
         rate = float(fps) if fps is not None else float(rates[0])
         # every file at one rate: whole ratios keep every k-th frame, others interpolate
         arrays = [a if abs(r - rate) <= 1e-3 * rate else resample(a, r, rate)
                   for a, r in zip(arrays, rates)]
     keep = [i for i, a in enumerate(arrays) if a.shape[0] >= window + 1]
-    skipped = [f"{names[i]} ({arrays[i].shape[0]} frames)" for i in range(len(arrays)) if i not in set(keep)]
-    if skipped:
+    short = [i for i in range(len(arrays)) if i not in set(keep)]
+    skipped = [f"{names[i]} ({arrays[i].shape[0]} frames)" for i in short]
+    summary = _short_files_summary([names[i] for i in short], [arrays[i].shape[0] for i in short])
+    if skipped and keep:
         warnings.warn(f"skipped {len(skipped)} file(s) shorter than window + 1 = {window + 1} frames: "
-                      + ", ".join(skipped), stacklevel=3)
+                      f"{summary} (the full list: the dataset's .skipped, and skipped_files.txt in a "
+                      f"run directory)", stacklevel=3)
     if not keep:
-        raise ValueError(f"no file has the window + 1 = {window + 1} frames one sample needs "
-                         f"(skipped: {', '.join(skipped)})")
+        raise ValueError(f"no file has the window + 1 = {window + 1} frames one sample needs; all "
+                         f"{len(skipped)} are {summary}: use a shorter window or longer takes")
     J = arrays[keep[0]].shape[1] // 3
     joint_names = list(skeleton.names) if skeleton is not None else [f"joint_{j}" for j in range(J)]
     parents = np.asarray(skeleton.parents, dtype=np.int64) if skeleton is not None else None
