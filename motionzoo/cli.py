@@ -6,11 +6,11 @@ output, without a traceback (``MOTIONZOO_DEBUG=1`` shows it).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import math
 import os
 import re
 import sys
-import textwrap
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -20,6 +20,7 @@ import yaml
 from motionzoo import distributed, plots
 from motionzoo._io import load_yaml
 from motionzoo.bvh import BVHError
+from motionzoo.bvh.axes import UP_AXES
 from motionzoo.data import MotionSequence
 from motionzoo.datasets import synthetic_skeleton
 from motionzoo.demo import DEMO_MODELS, run_demo
@@ -28,8 +29,19 @@ from motionzoo.export import GENERATED_FORMATS, save_generated
 from motionzoo.models import build, list_models, model_config, valid_overrides
 from motionzoo.models.registry import ConfigError
 from motionzoo.presets import describe, is_preset_dir, list_presets, load, preset_card, preset_seed
-from motionzoo.synthesis import generate, seed_window
-from motionzoo.training import RunError, TrainingInterrupted, check_writable, load_run, run_splits, train_run
+from motionzoo.synthesis import generate, prepare_seed
+from motionzoo.training import (
+    RunError,
+    TrainingInterrupted,
+    check_writable,
+    data_fingerprint,
+    describe_run,
+    load_run,
+    overlap_lines,
+    read_splits,
+    run_splits,
+    train_run,
+)
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
@@ -39,7 +51,8 @@ _EPILOG = {
   motionzoo list
   motionzoo list 'lstm3*'""",
     "info": """examples:
-  motionzoo info lstm3""",
+  motionzoo info lstm3
+  motionzoo info runs/lstm3      # a run: its epochs and its train / val / test files and frames""",
     "train": """examples:
   motionzoo train lstm3_small --synthetic --out runs/lstm3_small --epochs 5
   motionzoo train lstm3 --data ../shared/data/bvh/cmu_bvh11 --out runs/cmu_lstm3 units=256
@@ -66,7 +79,8 @@ plus learning_rate, optimizer and loss; values are read as YAML (units=256, wind
   motionzoo generate runs/lstm3 --seed walk.bvh --frames 400 --out walk_continued.bvh
   motionzoo generate runs/lstm3/model.keras --seed walk.bvh --frames 400 --out walk.bvh
   motionzoo generate runs/lstm3 --seed walk.bvh --start 120 --frames 240 --out walk.gif
-  motionzoo generate runs/lstm3 --seed walk.bvh --frames 400 --out walk.npz""",
+  motionzoo generate runs/lstm3 --seed walk.bvh --frames 400 --out walk.npz
+  motionzoo generate --preset lstm3_long_small --frames 400 --fix-feet --out walk.bvh   # feet locked""",
     "presets": """examples:
   motionzoo presets
   motionzoo generate --preset lstm3_long_small --seed walk.bvh --frames 1000 --out walk.gif""",
@@ -121,6 +135,19 @@ def _held_out(text: str) -> int | float:
     return int(value) if value >= 1 or value == 0 else value
 
 
+def _views(text: str) -> tuple[str, ...]:
+    """--view: comma-separated views of a .gif/.mp4, each one of plots.VIEWS."""
+    views = tuple(v.strip().lower() for v in text.split(",") if v.strip())
+    bad = [v for v in views if v not in plots.VIEWS]
+    if bad or not views:
+        raise argparse.ArgumentTypeError(f"expected one or more of {', '.join(plots.VIEWS)} (comma-"
+                                         f"separated, e.g. front,top), found {text!r}")
+    return views
+
+
+_views.__name__ = "views"
+
+
 def _whole_number(minimum: int):
     def parse(text: str) -> int:
         try:
@@ -150,6 +177,25 @@ def _random_seed(text: str) -> int:
 
 
 _random_seed.__name__ = "random seed"
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 <= value <= 1:
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1], found {text!r}")
+    return value
+
+
+def _add_joint_map(p: argparse.ArgumentParser, default: str = "") -> None:
+    from motionzoo.data.joint_map import builtin_joint_maps
+
+    p.add_argument("--joint-map", default=None, metavar="MAP",
+                   help=f"rename the joints first: {', '.join(builtin_joint_maps())} (built-in "
+                        f"maps onto one canonical set) or a YAML file of 'old name: new name' "
+                        f"lines{default}")
 
 
 def _positive(text: str) -> float:
@@ -189,6 +235,17 @@ def _param_count(name: str) -> int:
     return int(model.count_params())
 
 
+def _shorten(text: str, width: int = 600) -> str:
+    """``text`` on one line of at most about ``width`` characters, cut in the middle (at word
+    boundaries, marked ``[...]``), so that its end, where messages say what to do, stays."""
+    text = " ".join(str(text).split())
+    if len(text) <= width:
+        return text
+    head = text[:width * 2 // 5].rsplit(" ", 1)[0]
+    tail = text[len(text) - (width - len(head) - 7):].split(" ", 1)[-1]
+    return f"{head} [...] {tail}"
+
+
 def _one_line(text: str) -> str:
     text = " ".join(str(text or "").split())
     return text.split(". ")[0].rstrip(".")
@@ -208,6 +265,9 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
+    if Path(args.name).is_dir():   # a run directory
+        print(describe_run(args.name))
+        return 0
     config = model_config(args.name)
     print(yaml.safe_dump(config, sort_keys=False).rstrip())
     print(f"# parameters for 64 joints (192 features): {_param_count(args.name):,}")
@@ -244,6 +304,7 @@ def _train(args: argparse.Namespace) -> int:
                         overwrite=args.overwrite, overrides=overrides, seed=args.seed,
                         cm_per_unit=args.cm_per_unit, time_budget=args.time_budget,
                         val=args.val, test=args.test, by=args.split_by, joints=args.joints,
+                        joint_map=args.joint_map, min_shared=args.min_shared,
                         quality_frames=args.quality_frames, quality_seeds=args.quality_seeds,
                         verbose=args.verbose)
     except TrainingInterrupted as interrupt:
@@ -255,12 +316,27 @@ def _train(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     if run is None or distributed.world().rank > 0:   # rank 0 reports for the whole run
         return 0
-    figures = ", ".join(f"{k}={v:.4g}" for k, v in run.metrics.items() if isinstance(v, float))
     print(f"trained {run.name} for {run.metrics.get('epochs')} epochs -> {out}")
-    if figures:
-        print(f"  {figures}")
+    for line in _kept_summary(run.metrics):
+        print(f"  {line}")
     print(f"  model: {out / 'model.keras'}   history: {out / 'history.csv'}")
     return 0
+
+
+def _kept_summary(metrics: dict) -> list[str]:
+    """The epoch kept in model.keras and the last epoch (last.keras), 1-based, with figures."""
+    def figures(values: dict) -> str:
+        return ", ".join(f"{k}={v:.4g}" for k, v in values.items()
+                         if isinstance(v, float) and k.startswith("val_"))
+
+    kept, last = metrics.get("kept_epoch"), metrics.get("last_epoch")
+    if kept is None or not isinstance(last, dict):   # a metrics.json from before kept epochs
+        return [figures(metrics)] if figures(metrics) else []
+    rule = f"lowest {metrics['monitor']}" if metrics.get("monitor") else "the best"
+    if kept == last.get("epoch"):
+        return [f"model.keras = last.keras: epoch {kept} ({rule}): {figures(metrics)}".rstrip(": ")]
+    return [f"model.keras: epoch {kept} ({rule}): {figures(metrics)}".rstrip(": "),
+            f"last.keras: epoch {last.get('epoch')} (the last): {figures(last)}".rstrip(": ")]
 
 
 class _Entry:
@@ -296,9 +372,12 @@ class _Entry:
         return self.run.representation if self.run is not None else self.conventions.representation
 
 
-def _evaluation_data(entries: Sequence[_Entry], data: Sequence[str] | None):
-    """Seeds for evaluation: --data files, else the first run's own test split."""
+def _evaluation_data(entries: Sequence[_Entry], data: Sequence[str] | None, joint_map: Any = None):
+    """Seeds for evaluation: --data files (joints renamed by ``joint_map``, default the first
+    run's), else the first run's own test split."""
     first = entries[0]
+    if joint_map is None and first.run is not None:
+        joint_map = first.run.training.get("joint_map")
     if data:
         for item in data:
             if not Path(item).exists():
@@ -308,12 +387,13 @@ def _evaluation_data(entries: Sequence[_Entry], data: Sequence[str] | None):
             return MotionSequence(source, window=first.window,
                                   step=int(first.run.config["data"].get("step", 100)), shuffle=False,
                                   normalize=False, cm_per_unit=first.run.cm_per_unit,
-                                  joints=first.run.training.get("joints"))
+                                  joints=_run_joints(first.run), joint_map=joint_map,
+                                  min_shared=_recorded_min_shared(first.run))
         conv = first.conventions
         joints = list(conv.skeleton.names) if conv.skeleton is not None else None
         return MotionSequence(source, window=first.window, step=first.window, shuffle=False,
                               normalize=False, cm_per_unit=conv.cm_per_unit, fps=conv.fps,
-                              joints=joints)
+                              joints=joints, joint_map=joint_map)
     run = next((e.run for e in entries if e.run is not None), None)
     if run is None:
         raise CLIError("pass --data (BVH files or folders to take seeds from): presets and .keras "
@@ -322,6 +402,19 @@ def _evaluation_data(entries: Sequence[_Entry], data: Sequence[str] | None):
     if test is None or not test.n_windows:
         raise CLIError(f"the run {run.directory} has no test windows; pass --data")
     return test
+
+
+def _run_joints(run: Any) -> Any:
+    """The joints to take from evaluation data: the run's, by name, when it selected some."""
+    joints = run.training.get("joints")
+    if joints is not None and run.skeleton is not None:
+        return list(run.skeleton.names)
+    return joints
+
+
+def _recorded_min_shared(run: Any) -> float:
+    value = run.training.get("min_shared")
+    return 0.5 if value is None else float(value)
 
 
 def _check_compatible(entry: _Entry, n_features: int, label: str) -> None:
@@ -344,17 +437,62 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if not entries:
         raise CLIError("nothing to evaluate: pass run directories, .keras files or --preset NAME")
     out = _writable_dir(args.out)
-    test = _evaluation_data(entries, args.data)
+    test = _evaluation_data(entries, args.data, args.joint_map)
     for entry in entries:
         _check_compatible(entry, 3 * test.n_joints, "the evaluation data")
+    overlap = _overlap_check(entries, args.data, test, args.allow_overlap)
     models = {_unique_name(entry, entries): entry.model for entry in entries}  # models carry conventions
-    report = evaluate_models(models, test, n_frames=args.n_frames, n_seeds=args.n_seeds, mode=args.mode,
-                             batch_size=args.batch_size)
+    try:
+        report = evaluate_models(models, test, n_frames=args.n_frames, n_seeds=args.n_seeds,
+                                 mode=args.mode, batch_size=args.batch_size,
+                                 truth_frames=args.truth_frames)
+    except ValueError as error:
+        if "is followed by" not in str(error) or args.truth_frames is not None:
+            raise
+        raise CLIError(f"{error}; or pass --truth-frames N to score the {args.n_frames} generated "
+                       f"frames against the N real frames the takes have") from None
+    if overlap:
+        report.settings["overlap"] = overlap   # table.md and table.json say so
     report.save(out)
     plots.save_figures(report, out)
     print(report.to_markdown())
     print(f"\nwrote {out / 'table.md'}, table.csv, table.json and fig1-4 PNGs in {out}")
     return 0
+
+
+def _overlap_check(entries: Sequence[_Entry], data: Sequence[str] | None, test: Any,
+                   allow: bool) -> list[str]:
+    """Refuse scoring a model on frames it trained on (``--allow-overlap``: warn, and return the
+    lines for the report): runs by their splits.json, presets by their card's training takes."""
+    from motionzoo.data.splits import split_record
+
+    if data:
+        digests: dict = {}
+        data_fingerprint([str(s) for s in data] if len(data) > 1 else str(data[0]), digests)
+        held, label = split_record({"test": test}, digests=digests)["test"], "the --data files"
+    else:
+        first = next(e.run for e in entries if e.run is not None)
+        held, label = read_splits(first.directory)["test"], f"the test split of {first.directory}"
+    trainers = []
+    for entry in entries:
+        if entry.run is not None:
+            try:
+                trainers.append((str(entry.run.directory), read_splits(entry.run.directory)["train"]))
+            except RunError as error:
+                print(f"motionzoo evaluate: warning: cannot check {entry.run.directory} for "
+                      f"training on the evaluation data: {error}", file=sys.stderr)
+        elif entry.run is None and entry.source in list_presets():
+            names = (preset_card(entry.source).get("training") or {}).get("train_files") or []
+            trainers.append((f"preset {entry.source}", {"files": [
+                {"file": n, "frames": [[0, 2**62]], "match": "name"} for n in names]}))
+    lines = overlap_lines(held, label, trainers)
+    if lines and not allow:
+        raise CLIError("; ".join(lines) + ": those scores would not be on held-out data. Pass --data "
+                       "with takes no model trained on, or --allow-overlap to score anyway (the "
+                       "table then says so)")
+    for line in lines:
+        print(f"motionzoo evaluate: warning: {line}", file=sys.stderr)
+    return lines
 
 
 def _unique_name(entry: _Entry, entries: Sequence[_Entry]) -> str:
@@ -376,11 +514,28 @@ def _unique_name(entry: _Entry, entries: Sequence[_Entry]) -> str:
     return label if len(same) == 1 else f"{label} #{same.index(entry) + 1}"
 
 
+def _mapped_seed(args: argparse.Namespace) -> Any:
+    """--seed, its joints renamed by --joint-map (default: the run's recorded map)."""
+    spec = args.joint_map
+    config = Path(args.run) / "config.yaml" if args.run is not None else None
+    if spec is None and config is not None and config.is_file():
+        spec = ((load_yaml(config.read_text(encoding="utf-8")) or {}).get("training") or {}).get("joint_map")
+    if spec is None:
+        return args.seed
+    from motionzoo.bvh import read_bvh
+    from motionzoo.data.joint_map import map_motion
+
+    return map_motion(read_bvh(args.seed), spec, args.seed)
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     _writable_dir(out.parent if str(out.parent) else ".")
     if out.suffix.lower() not in GENERATED_FORMATS:
-        raise CLIError(f"--out {out}: expected a .bvh, .gif or .npz file")
+        raise CLIError(f"--out {out}: expected a {', '.join(GENERATED_FORMATS)} file")
+    if out.suffix.lower() == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
+        raise CLIError(f"--out {out}: writing video needs imageio-ffmpeg: pip install "
+                       f"'motionzoo[video]' (or write a .gif)")
     if (args.run is None) == (args.preset is None):
         raise CLIError("pass a run directory or .keras file, or --preset NAME (motionzoo presets "
                        "lists them), not both")
@@ -404,18 +559,28 @@ def cmd_generate(args: argparse.Namespace) -> int:
         raise CLIError(f"{source}: the model does not carry its conventions (normaliser, "
                        f"skeleton, fps); use a run directory or a preset")
     try:
-        seed, skeleton, fps = seed_window(model, args.seed, start=args.start)
+        prepared = prepare_seed(model, _mapped_seed(args), start=args.start, up_axis=args.up)
     except ValueError as error:
-        message = str(error).removeprefix("generate: ")
+        message = str(error).removeprefix("generate: ").replace("up_axis=", "--up ")
         if "different skeleton" in message:
             message = message.replace("from the model's", f"from the model in {source}")
         raise CLIError(message.replace("start must be in", "use --start")) from None
+    seed, fps = prepared.frames, prepared.fps
     # arrays, not the Motion generate() returns for a Motion seed: .npz and .gif keep the
-    # positions exactly as generated (BVH writing fits rotations to them)
-    generated = generate(model, seed[None], args.frames, mode=args.mode)[0]
+    # positions exactly as generated (BVH writing fits rotations to them). .bvh and .npz go
+    # back into the seed's axes (and a .bvh keeps the seed's static rotations and rest);
+    # the .gif is drawn upright, in the model's.
+    generated = generate(model, seed[None], args.frames, mode=args.mode, fix_feet=args.fix_feet)[0]
     whole = np.concatenate([seed, generated]) if args.include_seed else generated
-    save_generated(out, whole, seed_frames=len(seed) if args.include_seed else 0,
-                   skeleton=skeleton, fps=fps, cm_per_unit=conv.cm_per_unit)
+    gif = out.suffix.lower() in plots.VIDEO_FORMATS                # drawn: .gif or .mp4
+    save_generated(out, whole if gif else prepared.to_seed_axes(whole),
+                   seed_frames=len(seed) if args.include_seed else 0,
+                   skeleton=prepared.skeleton if gif else prepared.seed_skeleton, fps=fps,
+                   cm_per_unit=conv.cm_per_unit, reference=prepared.reference(args.include_seed),
+                   views=args.view)
+    if prepared.converted:
+        print(f"the seed stands along {prepared.up_axis} (the model's up axis is "
+              f"{prepared.model_up_axis}): generated in the model's axes, written back in the seed's")
     print(f"generated {args.frames} frames after frames {args.start}-{args.start + len(seed) - 1} "
           f"of {args.seed} (at {fps:g} fps) -> {out}")
     return 0
@@ -462,8 +627,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("pattern", nargs="?", default="*", help="shell-style name pattern (default: all)")
     p.set_defaults(func=cmd_list)
 
-    p = add("info", "Show a zoo entry's full config.")
-    p.add_argument("name")
+    p = add("info", "Show a zoo entry's full config, or a run directory's epochs and splits.")
+    p.add_argument("name", help="zoo entry name, or a run directory")
     p.set_defaults(func=cmd_info)
 
     p = add("train", "Train a zoo entry (or a YAML config) into a run directory.")
@@ -499,6 +664,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="hold out windows (default) or whole files")
     p.add_argument("--joints", default=None,
                    help="'shared' keeps the joints all files share by name (mixed exporters)")
+    _add_joint_map(p)
+    p.add_argument("--min-shared", type=_fraction, default=None, metavar="FRACTION",
+                   help="--joints shared refuses to keep fewer than this fraction of the largest "
+                        "skeleton's joints (default 0.5; 0 keeps any shared set)")
     p.add_argument("--verbose", type=int, default=1, choices=(0, 1, 2),
                    help="as Keras' fit: 0 silent, 1 progress bars (default; one line per stage "
                         "and epoch when the output is not a terminal), 2 one line per stage and epoch")
@@ -525,9 +694,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-seeds", type=_whole_number(1), default=500, help="seed windows (paper: 500)")
     p.add_argument("--mode", default="auto", choices=("auto", "stateful", "window"))
     p.add_argument("--batch-size", type=_whole_number(1), default=32)
+    p.add_argument("--allow-overlap", action="store_true",
+                   help="score a model even on frames it trained on (refused by default); the "
+                        "table records it")
+    p.add_argument("--truth-frames", type=_whole_number(1), default=None, metavar="N",
+                   help="frames of real continuation each seed needs (default --n-frames): short "
+                        "takes score --n-frames of generation against their N real frames")
+    _add_joint_map(p, "; applied to --data (default: the first run's map)")
     p.set_defaults(func=cmd_evaluate)
 
-    p = add("generate", "Continue a BVH seed with a trained run or a preset; write BVH, GIF or NPZ.")
+    p = add("generate", "Continue a BVH seed with a trained run or a preset; write BVH, GIF, MP4 or NPZ.")
     p.add_argument("run", metavar="RUN_DIR", nargs="?", default=None,
                    help="run directory or .keras file (or use --preset)")
     p.add_argument("--preset", default=None, metavar="NAME",
@@ -537,8 +713,19 @@ def build_parser() -> argparse.ArgumentParser:
                         "preset ships, a held-out take)")
     p.add_argument("--start", type=_whole_number(0), default=0, help="first frame of the seed window")
     p.add_argument("--frames", type=_whole_number(1), default=400, help="frames to generate")
-    p.add_argument("--out", required=True, help="output file: .bvh, .gif or .npz")
+    p.add_argument("--out", required=True, help="output file: .bvh, .gif, .mp4 (pip install "
+                   "'motionzoo[video]') or .npz")
+    p.add_argument("--view", type=_views, default=("front", "side", "top"), metavar="VIEWS",
+                   help="views of a .gif/.mp4, comma-separated: front, side, top (orthographic), "
+                        "3d (perspective); default front,side,top")
     p.add_argument("--mode", default="auto", choices=("auto", "stateful", "window"))
+    p.add_argument("--fix-feet", action="store_true",
+                   help="lock planted feet in the generated frames with two-bone leg IK (bone "
+                        "lengths kept; contacts from the seed; see motionzoo.feet)")
+    p.add_argument("--up", default="auto", choices=UP_AXES,
+                   help="the seed's up axis (default auto: detected from its skeleton; Blender "
+                        "writes z)")
+    _add_joint_map(p, " for the seed (default: the run's map)")
     p.add_argument("--no-seed", dest="include_seed", action="store_false",
                    help="write only the generated frames (default: seed, then generated)")
     p.set_defaults(func=cmd_generate)
@@ -624,7 +811,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             message = str(error) or type(error).__name__
         first = message.strip().splitlines()[0] if message.strip() else type(error).__name__
-        print(f"motionzoo {args.command}: error: {textwrap.shorten(first, 600)}", file=sys.stderr)
+        print(f"motionzoo {args.command}: error: {_shorten(first, 600)}", file=sys.stderr)
         return 1
 
 

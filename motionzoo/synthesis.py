@@ -44,7 +44,8 @@ from motionzoo._progress import resolve_verbose, stdout_is_terminal
 from motionzoo.layout import to_features, to_joints
 from motionzoo.models.stepper import FrameStepper
 
-__all__ = ["generate", "seed_window", "save_npz", "load_npz", "MODES", "GenerationDiverged"]
+__all__ = ["generate", "seed_window", "prepare_seed", "SeedWindow", "save_npz", "load_npz", "MODES",
+           "GenerationDiverged"]
 
 MODES = ("auto", "window", "stateful")
 
@@ -204,6 +205,8 @@ def generate(
     constrain_bones: bool | None = None,
     start: int = 0,
     include_seed: bool = False,
+    fix_feet: bool = False,
+    up_axis: str = "auto",
 ) -> Any:
     """Continue a seed by ``n_frames`` predicted frames.
 
@@ -255,12 +258,23 @@ def generate(
             config, else False.
         start: with a Motion / BVH seed, the first frame of the seed window (at the model's fps).
         include_seed: with a Motion / BVH seed, the returned Motion starts with the seed window.
+        up_axis: with a Motion / BVH seed, its up axis: ``"auto"`` (the default) detects it from
+            the seed's skeleton (spine and legs over the window); ``"y"``, ``"z"`` or ``"x"`` say
+            it. A seed standing along another axis than the model's (Blender exports Z-up) is
+            turned into the model's frame, and the result written back in the seed's axes.
+        fix_feet: lock planted feet in the generated frames (:func:`motionzoo.feet.fix_feet`):
+            contacts and thresholds from the seed window, two-bone leg IK, bone lengths kept
+            (IJV unchanged), only the legs' knees, ankles and toes move; a contact that began
+            in the seed stays where the seed left it. Needs the skeleton's joint names and fps
+            (a model with conventions, or a Motion / BVH seed), with foot joints among them.
 
     Returns:
         With a Motion / BVH seed: a :class:`motionzoo.Motion` on the model's skeleton (the
-        seed's when the model carries none) at the model's fps, ready for
+        seed's when the model carries none) at the model's fps, in the seed's axes, ready for
         :func:`motionzoo.write_bvh` (rotations solved from the positions by
-        :func:`motionzoo.positions_to_bvh`). With an array seed: float32 (N, n_frames, 3J) in
+        :func:`motionzoo.positions_to_bvh`; rotations the positions leave open, such as a static
+        root's, are the seed's, and joints that carry their own translation get the seed's rest
+        OFFSET). With an array seed: float32 (N, n_frames, 3J) in
         raw units, or (n_frames, 3J) for a single (T, 3J) window; the seed is not included.
 
     Raises:
@@ -292,7 +306,8 @@ def generate(
     skeleton, fps, joint_layout = None, None, False
     if motion_seed:
         _require_conventions(conv, seed)
-        seed, skeleton, fps = seed_window(model, seed, start=start)
+        prepared = prepare_seed(model, seed, start=start, up_axis=up_axis)
+        seed, skeleton, fps = prepared.frames, prepared.skeleton, prepared.fps
     else:
         seed, joint_layout = _features_seed(model, conv, seed)
     if isinstance(representation, str):
@@ -310,13 +325,34 @@ def generate(
                               normalizer=normalizer, verbose=verbose,
                               representation=representation, parents=parents,
                               constrain_bones=constrain_bones)
+    if fix_feet:
+        frames = _fix_feet(frames, seed, conv, skeleton, parents, fps)
     if not motion_seed:
         return to_joints(frames) if joint_layout else frames
-    from motionzoo.bvh import positions_to_bvh
-
     whole = np.concatenate([seed, frames]) if include_seed else frames
-    return positions_to_bvh(to_joints(whole), skeleton, None,
-                            frame_time=1.0 / fps)
+    return prepared.to_motion(whole, include_seed=include_seed)
+
+
+def _fix_feet(frames: np.ndarray, seed: np.ndarray, conv: Any, skeleton: Any, parents: Any,
+              fps: float | None) -> np.ndarray:
+    """``generate(..., fix_feet=True)``: feet locked in the generated frames, the seed as reference."""
+    from motionzoo.feet import fix_feet
+
+    sk = conv.skeleton if conv is not None and conv.skeleton is not None else skeleton
+    fps = fps or (float(conv.fps) if conv is not None and conv.fps else None)
+    if sk is None or fps is None:
+        raise ValueError("generate: fix_feet=True needs the skeleton's joint names and frame rate: "
+                         "use a model that carries its conventions or a Motion / BVH seed; found "
+                         f"{'no skeleton' if sk is None else 'no fps'}")
+    frames = np.asarray(frames)
+    if frames.shape[-2] == 0:
+        return frames
+    seed = np.asarray(seed, dtype=np.float64)
+    whole = np.concatenate([np.broadcast_to(seed, frames.shape[:-2] + seed.shape[-2:]), frames], axis=-2)
+    up = getattr(conv, "up_axis", None) or "y"          # the model's frame (Y up in the data here)
+    fixed = fix_feet(whole, sk.parents if parents is None else parents, sk.names, fps=fps, up=up,
+                     reference=seed, keep_frames=seed.shape[-2])
+    return fixed[..., seed.shape[-2]:, :].astype(frames.dtype)
 
 
 def _is_motion_seed(seed: Any) -> bool:
@@ -375,29 +411,124 @@ def _features_seed(model: Any, conv: Any, seed: Any) -> tuple[Any, bool]:
     return to_features(arr, name="generate: seed"), True
 
 
-def seed_window(model: Any, seed: Any, *, start: int = 0) -> tuple[np.ndarray, Any, float]:
+def seed_window(model: Any, seed: Any, *, start: int = 0,
+                up_axis: str = "auto") -> tuple[np.ndarray, Any, float]:
     """The seed window a Motion / BVH seed gives ``model``, as :func:`generate` takes it.
 
     The seed's joints are taken by name in the order of the model's skeleton, resampled to the
-    model's fps, and ``window`` frames are cut from frame ``start``.
+    model's fps, turned into the model's up axis (see :func:`prepare_seed`), and ``window``
+    frames are cut from frame ``start``.
 
     Args:
-        model: a model, ideally carrying conventions (skeleton, fps, window).
+        model: a model, ideally carrying conventions (skeleton, fps, window, up axis).
         seed: a :class:`motionzoo.Motion` or a BVH path.
         start: first frame of the window (at the model's fps).
+        up_axis: the seed's up axis: ``"auto"`` (detected from its skeleton), ``"y"``, ``"z"``
+            or ``"x"``.
 
     Returns:
         ``(frames (T, 3J) float32 global positions, skeleton, fps)``: the skeleton and fps the
-        generated motion is on (the model's; the seed's when the model carries none).
+        generated motion is on (the model's; the seed's when the model carries none), in the
+        model's axes. :func:`prepare_seed` also gives what writes results back in the seed's.
 
     Raises:
-        ValueError: a missing file, a seed lacking the model's joints, or a window that does
-            not fit (the message names the seed and the valid starts).
+        ValueError: a missing file, a seed lacking the model's joints, a window that does
+            not fit (the message names the seed and the valid starts), or an up axis that
+            cannot be told (:class:`motionzoo.bvh.axes.UpAxisError`).
 
     Example:
         >>> frames, skeleton, fps = seed_window(model, "walk.bvh", start=30)  # doctest: +SKIP
     """
+    sw = prepare_seed(model, seed, start=start, up_axis=up_axis)
+    return sw.frames, sw.skeleton, sw.fps
+
+
+class SeedWindow:
+    """A seed window in the model's frame, and what writes results back in the seed's.
+
+    Attributes:
+        frames: (T, 3J) float32 positions of the window, the model's joints, fps and up axis.
+        skeleton: the skeleton generation is on (the model's, else the seed's), model axes.
+        fps: the model's frame rate.
+        motion: the seed :class:`motionzoo.Motion` as read (its own axes and rate).
+        up_axis: the seed's up axis (detected or given), e.g. ``"y"`` or ``"z"``.
+        model_up_axis: the model's (``conventions.up_axis``, ``"y"`` without conventions).
+        rotation: (3, 3) turning seed axes into the model's (identity when they agree).
+        seed_frames: (T,) the seed's frame shown at each window frame (nearest in time).
+    """
+
+    def __init__(self, frames: np.ndarray, skeleton: Any, fps: float, motion: Any, up_axis: str,
+                 model_up_axis: str, rotation: np.ndarray, seed_frames: np.ndarray) -> None:
+        self.frames, self.skeleton, self.fps, self.motion = frames, skeleton, fps, motion
+        self.up_axis, self.model_up_axis = up_axis, model_up_axis
+        self.rotation, self.seed_frames = rotation, seed_frames
+
+    @property
+    def converted(self) -> bool:
+        """Whether the seed's axes differ from the model's."""
+        return not np.array_equal(self.rotation, np.eye(3))
+
+    def to_seed_axes(self, positions: Any) -> np.ndarray:
+        """Model-frame positions (..., 3J) or (..., J, 3) in the seed's axes."""
+        from motionzoo.bvh.axes import rotate_positions
+
+        return positions if not self.converted else rotate_positions(positions, self.rotation.T)
+
+    @property
+    def seed_skeleton(self) -> Any:
+        """``skeleton`` with its offsets in the seed's axes (what a result is written on)."""
+        from motionzoo.bvh.axes import rotate_skeleton
+
+        return rotate_skeleton(self.skeleton, self.rotation.T)
+
+    def reference(self, include_seed: bool = True) -> Any:
+        """The seed as a rotation reference for frames that start with the window (all of its
+        frames) or right after it (its last frame only), at the model's fps."""
+        from motionzoo.bvh import Motion
+
+        rows = self.seed_frames if include_seed else self.seed_frames[-1:]
+        return Motion(self.motion.skeleton, self.motion.channels[rows], 1.0 / self.fps,
+                      position_channels=self.motion.position_channels)
+
+    def to_motion(self, positions: Any, include_seed: bool = False) -> Any:
+        """Model-frame positions (F, 3J) as a Motion in the seed's axes, on the model's skeleton:
+        the seed's rotations kept where positions leave them open, its rest OFFSET on joints that
+        carry their own translation (:func:`motionzoo.bvh.ik.positions_to_bvh`)."""
+        from motionzoo.bvh import positions_to_bvh
+
+        pos = self.to_seed_axes(np.asarray(positions, dtype=np.float64))
+        return positions_to_bvh(to_joints(pos, self.skeleton.n_joints), self.seed_skeleton, None,
+                                frame_time=1.0 / self.fps, reference=self.reference(include_seed))
+
+
+def prepare_seed(model: Any, seed: Any, *, start: int = 0, up_axis: str = "auto") -> SeedWindow:
+    """The seed window of a Motion / BVH seed, in the model's frame (see :func:`seed_window`).
+
+    The seed's up axis is detected from its own skeleton over the window's frames
+    (:func:`motionzoo.bvh.axes.detect_up_axis`: spine and legs against the axes) unless given,
+    and the window is turned into the model's up axis (``conventions.up_axis``); results go back
+    into the seed's axes with :meth:`SeedWindow.to_motion` / :meth:`SeedWindow.to_seed_axes`.
+
+    Args:
+        model: a model, ideally carrying conventions (skeleton, fps, window, up axis).
+        seed: a :class:`motionzoo.Motion` or a BVH path.
+        start: first frame of the window (at the model's fps).
+        up_axis: ``"auto"`` (detect), ``"y"``, ``"z"`` or ``"x"``: the seed's up axis.
+
+    Returns:
+        a :class:`SeedWindow`.
+
+    Raises:
+        ValueError: as :func:`seed_window`.
+
+    Example:
+        >>> sw = prepare_seed(model, "blender_export.bvh")                   # doctest: +SKIP
+        >>> sw.up_axis, sw.model_up_axis                                      # doctest: +SKIP
+        ('z', 'y')
+    """
     from motionzoo.bvh import Motion, read_bvh
+    from motionzoo.bvh.axes import resolve_up_axis, rotate_positions, up_rotation
+    from motionzoo.bvh.compare import check_seed_skeleton
     from motionzoo.conventions import get_conventions
     from motionzoo.data.framerate import resample
 
@@ -414,6 +545,7 @@ def seed_window(model: Any, seed: Any, *, start: int = 0) -> tuple[np.ndarray, A
         motion, label = read_bvh(path), f"seed {path}"
     skeleton = conv.skeleton if conv is not None and conv.skeleton is not None else motion.skeleton
     positions = motion.positions()
+    seed_positions = positions
     names = list(motion.skeleton.names)
     if list(skeleton.names) != names:
         missing = [n for n in skeleton.names if n not in names]
@@ -423,6 +555,8 @@ def seed_window(model: Any, seed: Any, *, start: int = 0) -> tuple[np.ndarray, A
                 f"{missing[:5]}{' ...' if len(missing) > 5 else ''} (model: {skeleton.n_joints} "
                 f"joints, seed: {motion.skeleton.n_joints})")
         positions = positions[:, [names.index(n) for n in skeleton.names]]
+    if skeleton is not motion.skeleton:   # the model's hierarchy and bones, by joint name
+        check_seed_skeleton(skeleton, motion.skeleton, f"generate: {label}", seed_positions=seed_positions)
     frames = to_features(positions).astype(np.float32)
     fps = float(conv.fps) if conv is not None and conv.fps else motion.fps
     if abs(fps - motion.fps) > 1e-3 * fps:   # the model's frame rate, as it was trained
@@ -439,7 +573,17 @@ def seed_window(model: Any, seed: Any, *, start: int = 0) -> tuple[np.ndarray, A
             f"generate: {label} has {len(frames)} frames at {fps:g} fps; a {window}-frame seed "
             f"window starting at frame {start} does not fit (start must be in "
             f"0..{max(len(frames) - window, 0)})")
-    return frames[int(start):int(start) + window], skeleton, fps
+    start = int(start)
+    frames = frames[start:start + window]
+    rows = np.clip(np.rint((start + np.arange(len(frames))) * motion.fps / fps).astype(np.int64),
+                   0, motion.n_frames - 1)
+    model_up = getattr(conv, "up_axis", None) or "y"
+    up = resolve_up_axis(up_axis, seed_positions[rows], motion.skeleton.parents, motion.skeleton.names,
+                         target=model_up, label=f"generate: {label}")
+    rotation = up_rotation(up, model_up)
+    if not np.array_equal(rotation, np.eye(3)):
+        frames = rotate_positions(frames, rotation).astype(np.float32)
+    return SeedWindow(frames, skeleton, fps, motion, up, model_up, rotation, rows)
 
 
 def _generate_arrays(

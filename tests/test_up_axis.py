@@ -1,0 +1,127 @@
+"""Up axes: detection from the skeleton, exact conversion, and a Z-up seed that stays upright."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import REAL_FAMILIES
+from motionzoo.bvh import read_bvh
+from motionzoo.bvh.axes import (
+    UpAxisError,
+    detect_up_axis,
+    resolve_up_axis,
+    rotate_positions,
+    rotate_skeleton,
+    up_rotation,
+)
+from motionzoo.bvh.ik import positions_to_bvh
+
+BANDAI = "bandai_namco_dataset1/dataset-1_walk_normal_001.bvh"
+
+
+def test_up_rotation_is_exact_and_undoes_blender():
+    for src in ("x", "y", "z", "-x", "-y", "-z"):
+        for dst in ("x", "y", "z"):
+            R = up_rotation(src, dst)
+            a = np.zeros(3)
+            a["xyz".index(src[-1])] = -1.0 if src.startswith("-") else 1.0
+            b = np.zeros(3)
+            b["xyz".index(dst)] = 1.0
+            assert np.array_equal(R @ a, b)
+            assert np.array_equal(R @ R.T, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
+            assert set(np.abs(R).ravel()) == {0.0, 1.0}        # values only permuted and negated
+    # Blender reads BVH (x, y, z) as its (x, -z, y) and exports that: Z-up -> Y-up undoes it
+    p = np.array([1.5, 2.5, 3.5])
+    blender = np.array([p[0], -p[2], p[1]])
+    assert np.array_equal(up_rotation("z", "y") @ blender, p)
+    with pytest.raises(ValueError, match="up axis"):
+        up_rotation("w", "y")
+
+
+@pytest.mark.parametrize("rel", [f for f, _ in REAL_FAMILIES])
+@pytest.mark.parametrize("axis", ["y", "z", "x", "-z"])
+def test_detects_every_family_in_every_orientation(bvh_dir, rel, axis):
+    motion = read_bvh(bvh_dir / rel)
+    sk = motion.skeleton
+    pos = rotate_positions(motion.positions()[:60], up_rotation("y", axis))
+    found, tilt = detect_up_axis(pos, sk.parents, sk.names)
+    assert found == axis and tilt < 40
+    # names are a help, not a need
+    assert detect_up_axis(pos, sk.parents)[0] == axis
+
+
+def test_undetectable_axis_says_which_option(bvh_dir):
+    motion = read_bvh(bvh_dir / BANDAI)
+    sk = motion.skeleton
+    pos = motion.positions()[:30]
+    # halfway between y and z: no axis is near enough
+    c, s = np.cos(np.radians(45)), np.sin(np.radians(45))
+    tilted = rotate_positions(pos, np.array([[1, 0, 0], [0, c, -s], [0, s, c]]))
+    with pytest.raises(UpAxisError) as err:
+        resolve_up_axis("auto", tilted, sk.parents, sk.names, label="seed x.bvh", option="--up")
+    msg = str(err.value)
+    assert "\n" not in msg and "seed x.bvh" in msg and "--up=y, z or x" in msg and "nearest axis" in msg
+    assert resolve_up_axis("z", tilted, sk.parents) == "z"          # said, not detected
+
+
+def _zup_copy(bvh_dir, tmp_path):
+    """The Bandai take as Blender exports it: rotated to Z-up, offsets and all."""
+    motion = read_bvh(bvh_dir / BANDAI)
+    R = up_rotation("y", "z")
+    path = tmp_path / "walk_zup.bvh"
+    positions_to_bvh(rotate_positions(motion.positions(), R), rotate_skeleton(motion.skeleton, R), path,
+                     frame_time=motion.frame_time, reference=False)
+    return path
+
+
+def _hips_steps(motion, seed_frames):
+    hips = motion.positions()[:, motion.skeleton.index("Hips")]
+    step = np.linalg.norm(np.diff(hips, axis=0), axis=1)
+    return hips, step[seed_frames - 1], np.median(step[:seed_frames - 1]), np.median(step[seed_frames:])
+
+
+def test_zup_seed_stays_upright_with_no_jump(bvh_dir, tmp_path):
+    import motionzoo
+    from motionzoo.synthesis import prepare_seed
+
+    model = motionzoo.load("lstm3_long_small")
+    path = _zup_copy(bvh_dir, tmp_path)
+    sw = prepare_seed(model, path)
+    assert (sw.up_axis, sw.model_up_axis, sw.converted) == ("z", "y", True)
+    T = len(sw.frames)
+    out = motionzoo.generate(model, path, 200, include_seed=True)
+    assert out.n_frames == T + 200
+    hips, jump, seed_step, gen_step = _hips_steps(out, T)
+    # upright in the seed's axes (z up) from the first seed frame to the last generated one
+    assert detect_up_axis(out.positions()[:T], out.skeleton.parents)[0] == "z"
+    assert detect_up_axis(out.positions()[T:], out.skeleton.parents)[0] == "z"
+    assert 80 < hips[:, 2].min() and hips[:, 2].max() < 105
+    # no jump at the boundary: one step like the steps around it (before: about 62 cm)
+    assert jump < 3 * max(seed_step, gen_step), (jump, seed_step, gen_step)
+    # the seed frames come back as the file has them, and joint_Root keeps its (zero) rotation
+    seed = read_bvh(path)
+    ext = float(np.ptp(seed.positions().reshape(-1, 3), axis=0).max())
+    np.testing.assert_allclose(out.positions()[:T], seed.positions()[sw.seed_frames], atol=1e-4 * ext)
+    assert np.abs(out.channels[:, 3:6]).max() <= 1e-6
+    np.testing.assert_allclose(out.skeleton.offsets[1], seed.skeleton.offsets[1], atol=1e-9)
+    # said wrongly (y), it jumps: the defect this guards against
+    wrong = motionzoo.generate(model, path, 30, include_seed=True, up_axis="y")
+    assert _hips_steps(wrong, T)[1] > 30
+
+
+def test_cli_generate_up(bvh_dir, tmp_path, capsys):
+    from motionzoo.cli import main
+
+    path = _zup_copy(bvh_dir, tmp_path)
+    out = tmp_path / "gen.bvh"
+    assert main(["generate", "--preset", "lstm3_long_small", "--seed", str(path), "--frames", "30",
+                 "--out", str(out)]) == 0
+    assert "stands along z" in capsys.readouterr().out
+    gen = read_bvh(out)
+    assert detect_up_axis(gen.positions(), gen.skeleton.parents)[0] == "z"
+    assert main(["generate", "--preset", "lstm3_long_small", "--seed", str(path), "--frames", "30",
+                 "--up", "z", "--out", str(tmp_path / "gen.npz")]) == 0
+    from motionzoo.synthesis import load_npz
+
+    npz = load_npz(tmp_path / "gen.npz")
+    assert detect_up_axis(npz["positions"], gen.skeleton.parents)[0] == "z"
