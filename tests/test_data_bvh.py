@@ -255,3 +255,26 @@ def test_cache_entries_with_wrong_metadata_are_rebuilt(tmp_path, damage):
     assert PositionCache(cache).load(key) is None and not entry.exists()
     np.testing.assert_array_equal(MotionSequence(path, **kw)[0][0], truth)
     assert PositionCache(cache).load(key) is not None  # rebuilt, valid
+
+
+def test_many_short_files_are_summarised_not_listed(tmp_path):
+    # issue 21 #23: 220 short takes gave a 20 KB warning line
+    _take(tmp_path / "a_long.bvh", 60)
+    for i in range(30):
+        _take(tmp_path / f"short_{i:02d}.bvh", 5 + i % 7)
+    with pytest.warns(UserWarning) as rec:
+        ds = MotionSequence(tmp_path, window=20, step=10, cache_dir=tmp_path / "cache")
+    msg = next(str(r.message) for r in rec if "skipped" in str(r.message))
+    assert msg.startswith("skipped 30 file(s) shorter than window + 1 = 21 frames: 5-11 frames long: "
+                          "short_00.bvh (5 frames), short_01.bvh (6 frames), short_02.bvh (7 frames) "
+                          "and 27 more (the full list: the dataset's .skipped")
+    assert len(msg) < 300 and "short_29" not in msg
+    assert len(ds.skipped) == 30 and ds.skipped[-1].endswith("short_29.bvh (6 frames)")
+
+
+def test_no_long_enough_file_is_one_short_error(tmp_path):
+    for i in range(12):
+        _take(tmp_path / f"short_{i:02d}.bvh", 8)
+    with pytest.raises(ValueError, match=r"no file has the window \+ 1 = 21 frames one sample needs; all "
+                                         r"12 are 8 frames long: short_00.bvh \(8 frames\), .* and 9 more"):
+        MotionSequence(tmp_path, window=20, step=10, cache_dir=tmp_path / "cache")

@@ -226,6 +226,12 @@ class MotionSequence(keras.utils.PyDataset):
         return list(self._store.names)
 
     @property
+    def skipped(self) -> list[str]:
+        """The files left out for being shorter than ``window + 1`` frames, as
+        ``"path (N frames)"`` (the warning shows the first few)."""
+        return list(self._store.skipped)
+
+    @property
     def n_windows(self) -> int:
         return int(self._file_idx.shape[0])
 
