@@ -166,6 +166,7 @@ def test_model_checkpoint_files_carry_the_conventions_fit_attached(global_train,
     np.testing.assert_array_equal(a.positions(), b.positions())
 
 
+@pytest.mark.filterwarnings("ignore:the (data are too small|validation split|test split)")
 def test_a_shipped_preset_and_a_motionzoo_train_run_still_load(corpus, tmp_path):
     preset = motionzoo.load("lstm3_long_small")   # conventions from card.json, weights from .npz
     assert (preset.conventions.fps, preset.conventions.window) == (30.0, 60)
@@ -219,6 +220,19 @@ def test_a_plain_keras_file_gets_the_clis_message_in_python(plain_keras, corpus)
         f"the model's own units and layout. To attach them, {ATTACH_HINT}")
     assert "\x1b" not in message
     assert motionzoo.generate(model, np.zeros((2, 20, 192), "float32"), 3, verbose=0).shape == (2, 3, 192)
+
+
+def test_a_fixed_window_keras_model_names_the_window_it_takes(tmp_path):
+    path = tmp_path / "fixed.keras"
+    keras.Sequential([keras.Input((20, 6)), keras.layers.LSTM(4), keras.layers.Dense(6)]).save(path)
+    model = keras.saving.load_model(path)
+    with pytest.raises(ConventionsError) as caught:
+        motionzoo.generate(model, np.zeros((1, 10, 6), "float32"), 2, verbose=0)
+    assert str(caught.value) == (
+        f"generate: the model takes 20-frame windows, the seed has 10 frames. The model does not "
+        f"carry its conventions {WHAT}; an array seed is fed to it as it is, so it must be in the "
+        f"model's own units and layout. To attach them, {ATTACH_HINT}")
+    assert motionzoo.generate(model, np.zeros((1, 20, 6), "float32"), 2, verbose=0).shape == (1, 2, 6)
 
 
 def test_the_cli_refuses_a_plain_keras_file_with_the_same_words(plain_keras, corpus, tmp_path, capsys):
