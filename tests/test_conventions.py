@@ -141,6 +141,22 @@ def test_a_python_built_model_generates_from_a_bvh_path_in_the_datas_units(model
     assert low <= hips.min() and hips.max() <= high, (hips.min(), hips.max(), low, high)
 
 
+@pytest.mark.parametrize("name, extra", [("lstm3_small", {}),
+                                         ("lstm3_long_small", dict(targets="sequence",
+                                                                   representation="local"))])
+def test_python_built_models_generate_on_a_real_cmu_rig_in_its_units(bvh_dir, name, extra):
+    # the case: CMU takes (120 fps, hips ~9-18 units high) at the recipe's 30 fps
+    takes = [str(bvh_dir / "cmu_bvh11" / f"131_0{i}.bvh") for i in (1, 2)]
+    train = motionzoo.MotionSequence(takes, fps=30, window=30, step=10, batch_size=16, seed=0,
+                                     cache_dir=False, verbose=0, **extra)
+    hips = np.concatenate([motionzoo.read_bvh(t).positions()[:, 0, 1] for t in takes])
+    model = _fitted(name, train)
+    motion = motionzoo.generate(model, bvh_dir / "cmu_bvh11" / "131_03.bvh", 40, verbose=0)
+    assert abs(motion.fps - 30.0) < 1e-9 and motion.skeleton.names == train.skeleton.names
+    height = motion.positions()[:, 0, 1]
+    assert hips.min() <= height.min() and height.max() <= hips.max(), (height.min(), height.max())
+
+
 # ------------------------------------------------------------------ saving keeps them
 @pytest.mark.parametrize("name", ["lstm3_small", "lstm3_long_small"])
 def test_model_save_and_load_model_keep_conventions_and_generations(models, corpus, tmp_path, name):
