@@ -388,7 +388,8 @@ def _evaluation_data(entries: Sequence[_Entry], data: Sequence[str] | None, join
                                   step=int(first.run.config["data"].get("step", 100)), shuffle=False,
                                   normalize=False, cm_per_unit=first.run.cm_per_unit,
                                   joints=_run_joints(first.run), joint_map=joint_map,
-                                  min_shared=_recorded_min_shared(first.run))
+                                  min_shared=_recorded_min_shared(first.run),
+                                  fps=getattr(first.conventions, "fps", None))   # the model's rate
         conv = first.conventions
         joints = list(conv.skeleton.names) if conv.skeleton is not None else None
         return MotionSequence(source, window=first.window, step=first.window, shuffle=False,

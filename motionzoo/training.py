@@ -363,7 +363,14 @@ class _Checkpoint(keras.callbacks.Callback):
         _write_json(self.directory / STATE, self.state(completed=False))
 
     def state(self, *, completed: bool, stopped_early: bool = False) -> dict:
+        kept = self.best_epoch + 1 if math.isfinite(self.best) else self.epochs_done
         return {"epochs_done": self.epochs_done, "completed": completed,
+                # 1-based, as the console counts: the epoch each checkpoint file holds
+                "kept_epoch": kept, "last_epoch": self.epochs_done,
+                "files": {BEST_MODEL: f"epoch {kept} (kept_epoch: the lowest {self.monitor})",
+                          LAST_MODEL: f"epoch {self.epochs_done} (last_epoch: the last finished)"},
+                "epoch_numbering": "epochs_done, kept_epoch, last_epoch count from 1; best_epoch "
+                                   "from 0, as Keras does",
                 "stopped_early": stopped_early, "monitor": self.monitor,
                 "best": self.best if math.isfinite(self.best) else None,
                 "best_epoch": self.best_epoch if math.isfinite(self.best) else None,
@@ -496,11 +503,16 @@ def _absolute(item: Any) -> str:
     return str(Path(item).expanduser().resolve())
 
 
-def data_fingerprint(source: Any) -> dict:
+def data_fingerprint(source: Any, digests: dict | None = None) -> dict:
     """Files, total bytes and a BLAKE2b hash over each file's name, size and content hash.
 
     The content hash is the one the position cache keys entries by; moving the data to
     another folder keeps the fingerprint, renaming or editing a file changes it.
+
+    Args:
+        source: BVH paths or a directory.
+        digests: a dict to fill with each file's content hash (by its path), for the split
+            record (``splits.json``).
     """
     from motionzoo.data.cache import file_digest
     from motionzoo.data.sources import resolve_paths
@@ -510,7 +522,10 @@ def data_fingerprint(source: Any) -> dict:
     total = 0
     for path in paths:
         data = path.read_bytes()
-        digest.update(f"{path.name}\0{len(data)}\0{file_digest(data)}\n".encode())
+        content = file_digest(data)
+        if digests is not None:
+            digests[str(path)] = content
+        digest.update(f"{path.name}\0{len(data)}\0{content}\n".encode())
         total += len(data)
     return {"files": len(paths), "bytes": total, "blake2b": digest.hexdigest()}
 
@@ -519,7 +534,8 @@ def _describe(fp: Mapping) -> str:
     return f"{fp.get('files')} files, {fp.get('bytes')} bytes, hash {str(fp.get('blake2b'))[:12]}"
 
 
-def _data_source(data: Any, synthetic: bool, place: _Place, seed: int) -> tuple[Any, dict]:
+def _data_source(data: Any, synthetic: bool, place: _Place, seed: int,
+                 digests: dict | None = None) -> tuple[Any, dict]:
     """``(source to read now, what config.yaml records)``: the recorded synthetic paths are the
     run directory's, also while the run is staged elsewhere."""
     if synthetic:
@@ -533,7 +549,7 @@ def _data_source(data: Any, synthetic: bool, place: _Place, seed: int) -> tuple[
         final_dir = Path(_absolute(place.final)) / SYNTHETIC_DATA
         return source, {"synthetic": True, "data": str(final_dir),
                         "source": [str(final_dir / Path(p).name) for p in paths],
-                        "fingerprint": data_fingerprint(source)}
+                        "fingerprint": data_fingerprint(source, digests)}
     if data is None:
         raise RunError("no training data: pass data= (BVH files or a directory) or synthetic=True")
     items = [data] if isinstance(data, (str, os.PathLike)) else list(data)
@@ -543,11 +559,12 @@ def _data_source(data: Any, synthetic: bool, place: _Place, seed: int) -> tuple[
     items = [_absolute(i) for i in items]
     source = items if len(items) > 1 else items[0]
     return source, {"synthetic": False, "data": items, "source": source,
-                    "fingerprint": data_fingerprint(source)}
+                    "fingerprint": data_fingerprint(source, digests)}
 
 
-def _run_source(directory: Path, training: Mapping) -> Any:
-    """The data a run was trained on, checked against its recorded fingerprint."""
+def _run_source(directory: Path, training: Mapping, digests: dict | None = None) -> Any:
+    """The data a run was trained on, checked against its recorded fingerprint (``digests``:
+    filled with each file's content hash)."""
     source = training.get("source")
     if source is None:
         raise RunError(f"{directory / RUN_CONFIG} does not record the run's training data "
@@ -560,9 +577,9 @@ def _run_source(directory: Path, training: Mapping) -> Any:
             raise RunError(f"the training data {item} of run {directory} does not exist (moved "
                            f"or deleted?); pass --data to use other data")
     recorded = training.get("fingerprint")
-    if recorded:
-        found = data_fingerprint(source)
-        if found != recorded:
+    if recorded or digests is not None:
+        found = data_fingerprint(source, digests)
+        if recorded and found != recorded:
             raise RunError(f"the training data of run {directory} changed since it was trained: "
                            f"it had {_describe(recorded)}, it now has {_describe(found)}; its "
                            f"split and normaliser no longer match the data (pass --data to "
@@ -570,32 +587,33 @@ def _run_source(directory: Path, training: Mapping) -> Any:
     return source
 
 
-def _held_out_sizes(n_windows: int) -> tuple[float | int, float | int]:
-    # The paper's 500/500 when the data are big enough, else 10 % each.
-    return (500, 500) if n_windows >= 5000 else (0.1, 0.1)
-
-
 #: How a run's data were split; recorded in config.yaml so evaluation finds the same test windows.
-SPLIT_FIELDS = ("seed", "val", "test", "by", "joints", "cm_per_unit")
+SPLIT_FIELDS = ("seed", "val", "test", "by", "joints", "cm_per_unit", "joint_map", "min_shared")
 
 
 def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None, test: Any = None,
                 cm_per_unit: float | None = None, by: str = "window", joints: Any = None,
-                normalizer: Any = None, verbose: Any = "auto"):
+                normalizer: Any = None, verbose: Any = "auto", joint_map: Any = None,
+                min_shared: float | None = None):
     """Train / validation / test MotionSequences for ``config``'s data settings.
 
     Args:
         config: a resolved zoo config (its ``data`` field gives window, step, batch_size, targets).
         source: BVH paths, a directory, or position arrays.
         seed: file order and shuffling.
-        val, test: held-out windows or fractions; default 500/500 for big data, else 10 % each.
+        val, test: held-out windows or fractions; default 500/500 for big data, else 10 % each
+            (by file: one file each where 10 % would leave training less than half; see
+            :func:`motionzoo.data.splits.default_parts`).
         cm_per_unit: centimetres per position unit, for the metrics (None: unknown).
         by: ``"window"`` or ``"file"``.
         joints: None, ``"shared"`` (the joints all files share by name) or a list of names.
+        joint_map: rename the joints first (see :mod:`motionzoo.data.joint_map`).
+        min_shared: the least share of joints ``joints="shared"`` keeps (default 0.5).
         normalizer: a fitted Normalizer to use instead of fitting one (a resumed run's).
         verbose: progress while reading the files (see :class:`motionzoo.data.MotionSequence`).
     """
     from motionzoo.data import MotionSequence, split
+    from motionzoo.data.splits import default_parts
 
     data = dict(config.get("data", {}))
     kwargs = {k: data[k] for k in ("window", "step", "batch_size", "targets", "root", "representation",
@@ -605,12 +623,18 @@ def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None,
     if val is None or test is None:
         probe = MotionSequence(source, window=kwargs.get("window", 200), step=kwargs.get("step", 100),
                                normalize=False, shuffle=False, joints=joints, fps=kwargs.get("fps"),
+                               joint_map=joint_map, min_shared=0.5 if min_shared is None else min_shared,
                                verbose=verbose)
-        default_val, default_test = _held_out_sizes(probe.n_windows)
+        try:
+            default_val, default_test = default_parts(probe._store.lengths, probe.window,
+                                                      probe.step, by=by, seed=seed)
+        except ValueError as error:
+            raise RunError(str(error)) from None
         val = default_val if val is None else val
         test = default_test if test is None else test
     return split(source, val=val, test=test, by=by, seed=seed, cm_per_unit=cm_per_unit,
-                 joints=joints, verbose=verbose, **kwargs)
+                 joints=joints, verbose=verbose, joint_map=joint_map,
+                 min_shared=0.5 if min_shared is None else min_shared, **kwargs)
 
 
 def run_splits(run: "Run"):
@@ -622,6 +646,124 @@ def run_splits(run: "Run"):
     source = _run_source(run.directory, run.training)
     return make_splits(run.config, source, normalizer=run.normalizer,
                        **{k: run.training[k] for k in SPLIT_FIELDS if k in run.training})
+
+
+def read_splits(directory: str | os.PathLike) -> dict:
+    """A run's split record: ``splits.json``, or, for a run trained before splits were
+    recorded, the same record derived from its data (which must still match its fingerprint).
+
+    The record names, per part (``train``, ``val``, ``test``), its windows, batches and files,
+    each with its content digest and the ``[start, stop)`` frame ranges the part's windows and
+    their targets cover (:func:`motionzoo.data.splits.split_record`).
+
+    Raises:
+        RunError: ``splits.json`` is corrupt, or it is missing and the data cannot be read.
+
+    Example:
+        >>> [f["file"] for f in read_splits("runs/lstm3")["test"]["files"]]   # doctest: +SKIP
+        ['/data/mocap/walk_07.bvh']
+    """
+    directory = Path(directory)
+    path = directory / SPLITS
+    if path.is_file():
+        try:
+            record = json.loads(path.read_text(encoding="utf-8"))
+            if not isinstance(record, dict) or not isinstance(record.get("train"), dict):
+                raise ValueError("expected a mapping with 'train', 'val' and 'test' parts")
+        except (ValueError, UnicodeDecodeError) as error:
+            raise RunError(f"{path}: not a motionzoo split record ({error})") from None
+        return record
+    config, training = _read_run_config(directory)
+    digests: dict = {}
+    source = _run_source(directory, training, digests)
+    train, val, test = make_splits(config, source, verbose=0,
+                                   **{k: training[k] for k in SPLIT_FIELDS if k in training})
+    plan = _Plan(config, dict(training), source, 0, 0, digests=digests)
+    return {**_split_file(plan, {"train": train, "val": val, "test": test}),
+            "derived": f"{SPLITS} was not written by this run's training; derived from its data"}
+
+
+def _short_list(names: Sequence[str], most: int = 3) -> str:
+    shown = ", ".join(names[:most])
+    return shown + (f" and {len(names) - most} more" if len(names) > most else "")
+
+
+def overlap_lines(held_out: Mapping, held_label: str,
+                  trainers: Sequence[tuple[str, Mapping]]) -> list[str]:
+    """One line per model that trained on frames of the held-out data it is scored on.
+
+    Args:
+        held_out: a part of a split record (``read_splits(run)["test"]``, or the evaluation
+            files' record).
+        held_label: what the held-out data are, e.g. ``"the test split of runs/a"``.
+        trainers: ``(label, training part)`` per model (a run's ``read_splits(...)["train"]``;
+            a preset's training takes with ``"match": "name"``).
+
+    Example:
+        >>> overlap_lines(read_splits("runs/a")["test"], "the test split of runs/a",
+        ...               [("runs/b", read_splits("runs/b")["train"])])        # doctest: +SKIP
+        ['runs/b trained on 2 of the 3 files of the test split of runs/a (walk.bvh, run.bvh)']
+    """
+    from motionzoo.data.splits import split_overlap
+
+    lines = []
+    n_files = len(held_out.get("files", []))
+    for label, part in trainers:
+        found = split_overlap(part, held_out)
+        if found:
+            names = [f"{Path(f['file']).name} frames "
+                     + ",".join(f"{a}:{b}" for a, b in f["frames"][:2])
+                     + ("..." if len(f["frames"]) > 2 else "") for f in found]
+            lines.append(f"{label} trained on {len(found)} of the {n_files} file"
+                         f"{'s' if n_files != 1 else ''} of {held_label} ({_short_list(names)})")
+    return lines
+
+
+def describe_run(directory: str | os.PathLike) -> str:
+    """What ``motionzoo info RUN`` prints: the run's model, data, epochs (the one kept in
+    model.keras and the last), and its train / validation / test files with their frames.
+
+    Example:
+        >>> print(describe_run("runs/lstm3"))          # doctest: +SKIP
+        run runs/lstm3: lstm3_small, trained on 4 files (...)
+    """
+    directory = Path(directory)
+    config, training = _read_run_config(directory)
+    state = _read_state(directory)
+    fp = training.get("fingerprint") or {}
+    data = "synthetic data" if training.get("synthetic") else ", ".join(map(str, training.get("data") or []))
+    lines = [f"run {directory}: {config.get('name')}, trained on {data}"
+             + (f" ({_describe(fp)})" if fp else "")]
+    if state is not None:
+        kept = state.get("kept_epoch")
+        if kept is None and state.get("best_epoch") is not None:
+            kept = int(state["best_epoch"]) + 1
+        lines.append(f"epochs: {state['epochs_done']} finished"
+                     + ("" if state.get("completed") else " (not completed)")
+                     + (f"; model.keras holds epoch {kept} (lowest {state.get('monitor')}), "
+                        f"last.keras epoch {state['epochs_done']}" if kept is not None else ""))
+    try:
+        record = read_splits(directory)
+    except RunError as error:
+        lines.append(f"splits: unknown ({error})")
+        return "\n".join(lines)
+    lines.append(f"split: by {record.get('by')}, seed {record.get('seed')}, window "
+                 f"{record.get('window')}, step {record.get('step')}; frames as start:stop "
+                 f"(stop exclusive)" + (f" [{record['derived']}]" if record.get("derived") else ""))
+    files = [f["file"] for part in ("train", "val", "test") for f in record.get(part, {}).get("files", [])]
+    root = os.path.commonpath([str(Path(f).parent) for f in files]) if files else ""
+    if root:
+        lines.append(f"files under {root}")
+    for part, title in (("train", "train"), ("val", "val"), ("test", "test")):
+        entry = record.get(part) or {}
+        entries = entry.get("files", [])
+        lines.append(f"{title}: {entry.get('windows', 0)} windows, {entry.get('batches', 0)} "
+                     f"batches, {len(entries)} file{'s' if len(entries) != 1 else ''}")
+        for f in entries:
+            name = os.path.relpath(f["file"], root) if root else f["file"]
+            ranges = ", ".join(f"{a}:{b}" for a, b in f.get("frames", []))
+            lines.append(f"  {name}  frames {ranges}")
+    return "\n".join(lines)
 
 
 def _whole(value: Any) -> int | None:
@@ -876,7 +1018,8 @@ def train_run(model: str | os.PathLike | Mapping | None, out: str | os.PathLike,
               overrides: Mapping[str, Any] | None = None, seed: int | None = None,
               cm_per_unit: float | None = None, quality_frames: int = 60, quality_seeds: int = 8,
               time_budget: float | None = None, val: Any = None, test: Any = None,
-              by: str | None = None, joints: Any = None, callbacks: Sequence[Any] = (),
+              by: str | None = None, joints: Any = None, joint_map: Any = None,
+              min_shared: float | None = None, callbacks: Sequence[Any] = (),
               verbose: Any = "auto") -> Run:
     """Train a zoo entry into a run directory with the paper's training protocol.
 
@@ -906,6 +1049,10 @@ def train_run(model: str | os.PathLike | Mapping | None, out: str | os.PathLike,
         val, test: held-out sizes (see :func:`make_splits`).
         by: split ``"window"`` (default) or ``"file"``.
         joints: ``"shared"`` to keep the joints all files share by name, or a list of names.
+        joint_map: rename each file's joints first: ``"auto"``, a built-in family, a YAML file
+            or a dict (see :mod:`motionzoo.data.joint_map`); the run records the map itself.
+        min_shared: ``joints="shared"`` refuses to keep fewer than this fraction of the largest
+            skeleton's joints (default 0.5).
         callbacks: extra Keras callbacks, run after motionzoo's own.
         verbose: Keras' meaning: 0 silent, 1 progress bars (reading the files, each epoch),
             2 one line per stage and epoch; ``"auto"`` (default) 1, with a bar for the files
@@ -968,9 +1115,19 @@ def train_run(model: str | os.PathLike | Mapping | None, out: str | os.PathLike,
                              overrides=dict(overrides or {}), seed=seed, cm_per_unit=cm_per_unit,
                              quality_frames=quality_frames, quality_seeds=quality_seeds,
                              time_budget=time_budget, val=val, test=test, by=by, joints=joints,
+                             joint_map=_joint_map_config(joint_map), min_shared=min_shared,
                              callbacks=callbacks, verbose=verbose)
     finally:
         lock.release()
+
+
+def _joint_map_config(joint_map: Any) -> Any:
+    """What a run records of ``joint_map``: a built-in map's name, or the mapping itself (a
+    YAML file is read now, so the run does not depend on it later)."""
+    from motionzoo.data.joint_map import resolve_joint_map
+
+    resolved = resolve_joint_map(joint_map)
+    return None if resolved is None else resolved.config
 
 
 def _motion_quality(val_ds, n_frames: int, n_seeds: int):
@@ -1017,6 +1174,8 @@ class _Plan:
     epochs_done: int = 0
     state: dict | None = None
     place: _Place | None = None
+    digests: dict = field(default_factory=dict)   # content hash per data file (splits.json)
+    splits: dict | None = None                      # the split record (splits.json)
 
 
 def _check_model_argument(model: Any) -> None:
@@ -1032,7 +1191,8 @@ def _check_model_argument(model: Any) -> None:
 
 
 def _plan_new(model: Any, directory: Path, *, data, synthetic, epochs, patience, overwrite,
-              overrides, seed, cm_per_unit, val, test, by, joints) -> _Plan:
+              overrides, seed, cm_per_unit, val, test, by, joints, joint_map=None,
+              min_shared=None) -> _Plan:
     """Resolve the config and settings of a new run.
 
     Everything is checked before anything is written: with ``overwrite`` the new run is staged
@@ -1054,25 +1214,28 @@ def _plan_new(model: Any, directory: Path, *, data, synthetic, epochs, patience,
     seed = int(seed if seed is not None else 0)
     if by not in (None, "window", "file"):
         raise RunError(f"by (--split-by) must be 'window' or 'file', found {by!r}")
+    digests: dict = {}
     if not synthetic:   # checks the data (and writes nothing) before the run is staged
-        source, data_info = _data_source(data, False, _Place(directory), seed)
+        source, data_info = _data_source(data, False, _Place(directory), seed, digests)
     place = _Place.for_new_run(directory, overwrite)
     if synthetic:
         try:
-            source, data_info = _data_source(data, True, place, seed)
+            source, data_info = _data_source(data, True, place, seed, digests)
         except BaseException:
             place.discard()
             raise
     training = {"source": source, "seed": seed, "val": val, "test": test,
-                "by": by or "window", "joints": joints,
+                "by": by or "window", "joints": joints, "joint_map": joint_map,
+                "min_shared": min_shared,
                 # unknown unless given; the synthetic data are in cm
                 "cm_per_unit": 1.0 if cm_per_unit is None and synthetic else cm_per_unit,
                 "epochs": epochs, "patience": patience, "overrides": overrides, **data_info}
-    return _Plan(config, training, source, epochs, patience, place=place)
+    return _Plan(config, training, source, epochs, patience, place=place, digests=digests)
 
 
 def _plan_resume(model: Any, directory: Path, *, data, synthetic, epochs, patience, overrides,
-                 seed, cm_per_unit, val, test, by, joints) -> _Plan:
+                 seed, cm_per_unit, val, test, by, joints, joint_map=None,
+                 min_shared=None) -> _Plan:
     """Read a run's settings back and refuse a resume that asks for different ones."""
     if not (directory / RUN_CONFIG).is_file():
         raise RunError(f"cannot resume {directory}: it holds no run ({RUN_CONFIG} is "
@@ -1082,7 +1245,7 @@ def _plan_resume(model: Any, directory: Path, *, data, synthetic, epochs, patien
         directory, config, training, model=model, overrides=overrides, data=data,
         synthetic=synthetic,
         settings={"seed": seed, "cm_per_unit": cm_per_unit, "val": val, "test": test,
-                  "by": by, "joints": joints})
+                  "by": by, "joints": joints, "joint_map": joint_map, "min_shared": min_shared})
     if diffs:
         raise RunError(f"cannot resume {directory} with different settings: "
                        + "; ".join(diffs) + ". Resume with the run's own settings "
@@ -1100,13 +1263,14 @@ def _plan_resume(model: Any, directory: Path, *, data, synthetic, epochs, patien
     patience = int(patience if patience is not None
                    else training.get("patience", _DEFAULT_PATIENCE))
     training["epochs"], training["patience"] = epochs, patience
-    source = _run_source(directory, training)
+    digests: dict = {}
+    source = _run_source(directory, training, digests)
     if not (directory / NORMALIZER).is_file():
         raise RunError(f"cannot resume {directory}: {directory / NORMALIZER} is missing "
                        f"(refitting it would change the units the model was trained in)")
     normalizer = _load_normalizer(directory / NORMALIZER)
     return _Plan(config, training, source, epochs, patience, normalizer,
-                 int(state["epochs_done"]), state, _Place(directory))
+                 int(state["epochs_done"]), state, _Place(directory), digests)
 
 
 def _plan_splits(plan: _Plan, verbose: Any = "auto"):
@@ -1126,7 +1290,70 @@ def _plan_splits(plan: _Plan, verbose: Any = "auto"):
                        f"multiple of {processes})")
     windows = {"train": train_ds.n_windows, "val": val_ds.n_windows if val_ds else 0,
                "test": test_ds.n_windows if test_ds else 0}
+    if distributed.world().rank == 0:   # rank 0 records and reports the split
+        parts = {"train": train_ds, "val": val_ds, "test": test_ds}
+        plan.splits = _split_file(plan, parts)
+        for line in _small_data_warnings(plan, parts):
+            warnings.warn(line, stacklevel=5)
     return train_ds, val_ds, test_ds, windows
+
+
+def _split_file(plan: _Plan, parts: Mapping[str, Any]) -> dict:
+    """``splits.json``: how the run's data were split, file by file (see
+    :func:`motionzoo.data.splits.split_record`), with the files named as ``config.yaml``
+    records them (the run directory's synthetic data, also while the run is staged)."""
+    from motionzoo.data.splits import split_record
+
+    read, recorded = plan.source, plan.training.get("source")
+    labels = {}
+    if isinstance(read, list) and isinstance(recorded, list) and len(read) == len(recorded):
+        labels = {str(Path(a)): str(b) for a, b in zip(read, recorded)}
+    first = next((s for s in parts.values() if s is not None), None)
+    return {"format": "motionzoo.splits/1", "by": plan.training.get("by") or "window",
+            "seed": plan.training.get("seed"), "window": getattr(first, "window", None),
+            "step": getattr(first, "step", None),
+            "frames": "[start, stop) frame ranges per file that the part's windows and their "
+                      "targets cover",
+            **split_record(parts, labels=labels, digests=plan.digests)}
+
+
+def _small_data_warnings(plan: _Plan, parts: Mapping[str, Any]) -> list[str]:
+    """A corpus too small for the recipe (its training split has fewer than
+    ``MIN_BATCHES`` batches), then the held-out parts that are small or from one file."""
+    from motionzoo.data.splits import MIN_BATCHES, split_warnings
+
+    train = parts["train"]
+    lines = []
+    if len(train) < MIN_BATCHES:
+        name, bs = plan.config.get("name"), train.batch_size
+        total = sum(s.n_windows for s in parts.values() if s is not None)
+        n_files = len(train.files)
+        lines.append(
+            f"the data are too small to train {name} on: {n_files} file{'s' if n_files != 1 else ''} "
+            f"make {total} windows of {train.window} frames (step {train.step}), {train.n_windows} "
+            f"for training: {len(train)} batch{'es' if len(train) != 1 else ''} of {bs} per epoch; "
+            f"the recipe needs at least {MIN_BATCHES} batches ({MIN_BATCHES * bs} training windows)"
+            f"{_recipe_reference(name)}. Add takes, or pass step= (smaller: more windows) or "
+            f"batch_size= (smaller batches)")
+    lines += [line for line in split_warnings(parts) if not line.startswith("the training split has")]
+    return lines
+
+
+def _recipe_reference(name: Any) -> str:
+    """What the entry's shipped preset was trained on, when there is one."""
+    try:
+        from motionzoo.presets import list_presets, preset_card
+
+        if name not in list_presets():
+            return ""
+        training = preset_card(name).get("training", {})
+        windows, files = (training.get("windows") or {}).get("train"), \
+            (training.get("fingerprint") or {}).get("files")
+    except Exception:  # noqa: BLE001 - a reference only; never stop a training for it
+        return ""
+    if not windows:
+        return ""
+    return f"; its preset was trained on {windows:,} windows" + (f" from {files} takes" if files else "")
 
 
 def _start_run(directory: Path, plan: _Plan, train_ds: Any,
@@ -1149,6 +1376,8 @@ def _start_run(directory: Path, plan: _Plan, train_ds: Any,
     if train_ds.skeleton is not None:
         _write_skeleton(directory / SKELETON, train_ds.skeleton, train_ds.fps)
     plan.training["windows"] = windows
+    if plan.splits is not None:
+        _write_json(directory / SPLITS, plan.splits)
     with atomic_open(directory / RUN_CONFIG, "w") as handle:
         handle.write(dump_yaml({"config": plan.config, "training": plan.training}))
     return net, []
@@ -1166,6 +1395,8 @@ def _continue_run(directory: Path, plan: _Plan, train_ds: Any,
     if plan.training.get("windows") not in (None, windows):
         raise RunError(f"cannot resume {directory}: the split has {windows} windows where "
                        f"the run recorded {plan.training['windows']}")
+    if plan.splits is not None and not (directory / SPLITS).is_file():
+        _write_json(directory / SPLITS, plan.splits)   # a run from before splits were recorded
     net = _load_model(directory / LAST_MODEL)
     _attach_conventions(net, train_ds, plan.config)   # runs saved before models carried them
     saved_iterations, loaded = plan.state.get("iterations"), _iterations(net)
@@ -1273,9 +1504,8 @@ def _finish_run(directory: Path, plan: _Plan, net: keras.Model, train_ds: Any, *
                        f"nothing was saved, and {directory} still holds the previous run, unchanged")
     # model.keras was written by the checkpoint whenever the monitor improved, so it already is
     # the best of the whole run; the weights EarlyStopping restored into `net` are the same.
-    history = _read_history(directory / HISTORY)
-    metrics = {k: v for k, v in (history[-1] if history else {}).items() if k.startswith("val_")}
-    metrics["epochs"] = epochs_done
+    metrics = _kept_metrics(_read_history(directory / HISTORY), checkpoint.best_epoch,
+                            epochs_done, checkpoint.monitor)
     _write_json(directory / METRICS, metrics)
     _write_json(directory / STATE, checkpoint.state(completed=True,
                                                     stopped_early=bool(stopper.stopped_epoch)))
@@ -1283,6 +1513,19 @@ def _finish_run(directory: Path, plan: _Plan, net: keras.Model, train_ds: Any, *
         _rewrite_training(directory, plan.config, plan.training)
     return Run(directory, plan.config, net, train_ds.normalizer, train_ds.skeleton, metrics,
                plan.training)
+
+
+def _kept_metrics(history: list[dict], best_epoch: int, epochs_done: int, monitor: str) -> dict:
+    """metrics.json: the validation figures of the epoch kept in model.keras (1-based, as the
+    console counts), and those of the last epoch (last.keras) separately."""
+    rows = {int(r["epoch"]): r for r in history if math.isfinite(r.get("epoch", math.nan))}
+
+    def figures(epoch: int) -> dict:
+        return {k: v for k, v in rows.get(epoch, {}).items() if k.startswith("val_")}
+
+    kept = best_epoch if best_epoch is not None and best_epoch >= 0 else epochs_done - 1
+    return {**figures(kept), "epochs": epochs_done, "kept_epoch": kept + 1, "monitor": monitor,
+            "last_epoch": {"epoch": epochs_done, **figures(epochs_done - 1)}}
 
 
 def _train_locked(model, directory: Path, handshake: "_Handshake", *, resume, overwrite,

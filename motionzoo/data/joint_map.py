@@ -269,3 +269,23 @@ def resolve_joint_map(spec: Any) -> JointMap | None:
                             f"'old name: new name' lines")
     raise JointMapError(f"joint_map must be a built-in map's name, a YAML file or a mapping of "
                         f"joint names; got {type(spec).__name__}")
+
+
+def map_motion(motion: Any, joint_map: Any, where: str = "") -> Any:
+    """A :class:`motionzoo.Motion` whose skeleton has the joint names ``joint_map`` gives
+    (the same channels; ``motion`` itself when nothing changes), e.g. a seed for a model
+    trained with that map.
+
+    Example:
+        >>> seed = map_motion(read_bvh("walk.bvh"), "auto", "walk.bvh")   # doctest: +SKIP
+    """
+    from motionzoo.bvh.motion import Motion
+
+    resolved = resolve_joint_map(joint_map)
+    if resolved is None:
+        return motion
+    skeleton, _ = resolved.apply(motion.skeleton, where)
+    if skeleton is motion.skeleton:
+        return motion
+    return Motion(skeleton, motion.channels, motion.frame_time,
+                  position_channels=motion.position_channels)

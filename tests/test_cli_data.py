@@ -1,0 +1,94 @@
+"""The command line on own data: --joint-map, --min-shared, --truth-frames, errors that keep their hint."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from motionzoo._io import load_yaml
+from motionzoo.bvh import read_bvh
+from motionzoo.cli import _shorten, main
+
+TINY = ["units=8", "window=30", "step=15"]
+CANONICAL_21 = {"Hips", "Spine1", "Spine2", "Neck", "Head", "LeftShoulder", "LeftArm", "LeftForeArm",
+                "LeftHand", "RightShoulder", "RightArm", "RightForeArm", "RightHand", "LeftUpLeg",
+                "LeftLeg", "LeftFoot", "LeftToeBase", "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"}
+
+
+def test_shorten_cuts_the_middle_and_keeps_the_end():
+    items = ", ".join(f"/data/takes/file_{i:03d}.bvh" for i in range(100))
+    text = f"100 files differ: {items}. Pass --joints shared to keep the joints they share"
+    short = _shorten(text, 300)
+    assert len(short) <= 300 and " [...] " in short
+    assert short.startswith("100 files differ: /data/takes/file_000.bvh, ")
+    assert short.endswith("file_099.bvh. Pass --joints shared to keep the joints they share")
+    assert _shorten("short\n  message", 300) == "short message"
+
+
+@pytest.fixture(scope="module")
+def mixed(bvh_dir):
+    """Bandai-Namco (30 fps, first: the corpus's rate), CMU 3ds-Max names, CMU MotionBuilder names."""
+    return [str(bvh_dir / "bandai_namco_dataset1" / "dataset-1_walk_normal_001.bvh"),
+            str(bvh_dir / "cmu_bvh11" / "131_01.bvh"),
+            str(bvh_dir / "xia_deep_motion_editing" / "angry_13_000.bvh")]
+
+
+def test_errors_keep_their_fix_hint(bvh_dir, mixed, tmp_path, capsys):
+    # the real skeleton-mismatch message, over many files
+    bandai = sorted((bvh_dir / "bandai_namco_dataset1").glob("*.bvh"))[:40]
+    rc = main(["train", "lstm1_small", "--data", *map(str, bandai), mixed[1], "--out",
+               str(tmp_path / "a"), "--verbose", "0", *TINY])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and err.startswith("motionzoo train: error: 1 file(s) do not share the skeleton of ")
+    assert "First difference, in " in err and "Pass joints='shared' (--joints shared)" in err
+    assert err.endswith("(CMU, Mixamo, Bandai-Namco, LAFAN1) onto one set.")
+    # the shared-joints refusal is longer than a line: cut in the middle, its hint kept
+    rc = main(["train", "lstm1_small", "--data", *mixed, "--out", str(tmp_path / "b"), "--joints",
+               "shared", "--verbose", "0", *TINY])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and " [...] " in err and len(err.split("error: ", 1)[1]) <= 600
+    assert "would keep only 3 of the 31 joints of" in err
+    assert err.endswith("or pass min_shared=0 (--min-shared 0) to keep these 3 joints")
+
+
+@pytest.mark.slow
+def test_train_with_a_joint_map_then_generate_and_evaluate_with_it(bvh_dir, mixed, tmp_path, capsys):
+    run = tmp_path / "run"
+    with pytest.warns(UserWarning, match="keeps the 21 joints all 3 files share"):
+        rc = main(["train", "lstm1_small", "--data", *mixed, "--out", str(run), "--joints", "shared",
+                   "--joint-map", "auto", "--epochs", "1", "--quality-seeds", "0", "--verbose", "0",
+                   *TINY])
+    assert rc == 0, capsys.readouterr().err
+    training = load_yaml((run / "config.yaml").read_text())["training"]
+    assert training["joint_map"] == "auto" and training["joints"] == "shared"
+    assert set(read_bvh(run / "skeleton.bvh").skeleton.names) == CANONICAL_21
+    capsys.readouterr()
+
+    # a raw CMU seed (MotionBuilder names) gets the run's recorded map
+    out = tmp_path / "gen.npz"
+    assert main(["generate", str(run), "--seed", str(bvh_dir / "cmu_fairmotion" / "01_01.bvh"),
+                 "--frames", "5", "--out", str(out)]) == 0
+    assert np.load(out)["positions"].shape[0] == 35
+    # a bad map file: one line naming the file and the key
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("LeftHip: LeftUpLeg\nLeftKnee:\n")
+    capsys.readouterr()
+    assert main(["generate", str(run), "--seed", mixed[1], "--frames", "5", "--out", str(out),
+                 "--joint-map", str(bad)]) == 1
+    assert (f"motionzoo generate: error: joint map {bad}: key 'LeftKnee': expected the new joint "
+            f"name (a non-empty string), found nothing") in capsys.readouterr().err
+
+    # evaluation takes of Xia's length (189 frames at 120 fps: 48 at the run's 30) and 40 frames
+    takes = str(bvh_dir / "xia_deep_motion_editing" / "depressed_13_000.bvh")
+    ev = tmp_path / "eval"
+    assert main(["evaluate", str(run), "--data", takes, "--out", str(ev), "--n-frames", "40",
+                 "--n-seeds", "2"]) == 1
+    err = capsys.readouterr().err
+    assert "no window of this dataset is followed by 40 frames" in err and "--truth-frames N" in err
+    assert main(["evaluate", str(run), "--data", takes, "--out", str(ev), "--n-frames", "40",
+                 "--truth-frames", "10", "--n-seeds", "2"]) == 0
+    settings = json.loads((ev / "table.json").read_text())["settings"]
+    assert settings["n_frames"] == 40 and settings["truth_frames"] == 10
+    assert settings["fps"] == pytest.approx(30.0, rel=1e-3)
+    assert set(json.loads((ev / "table.json").read_text())["joint_names"]) <= CANONICAL_21
