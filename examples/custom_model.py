@@ -54,7 +54,8 @@ def main(argv=None) -> int:
     model.fit(train, validation_data=val, epochs=args.epochs,
               callbacks=[motionzoo.MotionQuality(val, n_frames=30, n_seeds=4)])
     seeds, truth = test.seeds(4, 60)
-    generated = motionzoo.generate(model, seeds, 60, mode="stateful", normalizer=train.normalizer)
+    # build(..., dataset=train) gave the model its conventions: generate uses its normaliser
+    generated = motionzoo.generate(model, seeds, 60, mode="stateful")
     ijv = motionzoo.metrics.ijv(generated, test.parents, reference=seeds[:, 0]).mean()
     print(f"generated {generated.shape}; mean IJV {ijv:.3f} (units of the data)")
     return 0
