@@ -29,6 +29,43 @@ def _copy_tree(dest: Path) -> Path:
     return dest
 
 
+def _outer_site_dirs() -> list[str]:
+    """The running interpreter's site directories (a virtualenv's own, not its base's)."""
+    import site
+
+    dirs = list(site.getsitepackages())
+    if site.ENABLE_USER_SITE and Path(site.getusersitepackages()).is_dir():
+        dirs.append(site.getusersitepackages())
+    return [d for d in dict.fromkeys(dirs) if Path(d).is_dir()]
+
+
+def _venv_seeing_this_site(env: Path) -> Path:
+    """A fresh venv whose sys.path ends with this interpreter's site directories, so the wheel
+    installed into it finds the dependencies the tests run with: inside a virtualenv,
+    ``system_site_packages`` would give the base interpreter's site (no torch there), not the
+    outer venv's. The directories are added as plain paths, so their ``.pth`` files (the
+    outer editable install of motionzoo) are not run: the venv's own wheel is imported."""
+    venv.EnvBuilder(system_site_packages=False, with_pip=False).create(env)
+    python = env / ("Scripts/python.exe" if sys.platform == "win32" else "bin/python")
+    done = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True)
+    inner = Path(done.stdout.strip())
+    (inner / "_motionzoo_test_outer_site.pth").write_text("".join(f"{d}\n" for d in _outer_site_dirs()))
+    return python
+
+
+def test_the_test_venv_sees_this_interpreters_packages(tmp_path):
+    python = _venv_seeing_this_site(tmp_path / "venv")
+    check = "import sys, numpy, yaml; print(sys.prefix); print(numpy.__file__)"
+    done = subprocess.run([str(python), "-c", check], cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    prefix, numpy_file = done.stdout.split()
+    assert Path(prefix) == tmp_path / "venv"
+    import numpy
+
+    assert Path(numpy_file) == Path(numpy.__file__)   # this interpreter's numpy, venv or not
+
+
 def test_one_version_and_a_licence_file_that_matches_the_metadata():
     from setuptools.config.setupcfg import read_configuration
 
@@ -78,10 +115,8 @@ def test_sdist_and_wheel_carry_the_zoo_configs_and_an_install_reads_them(tmp_pat
             data = archive.read(f"motionzoo/zoo_configs/{name}")
             assert data == (PACKAGE_CONFIGS / name).read_bytes(), name
 
-    # installed beside the environment's dependencies, run from outside the checkout
-    env = tmp_path / "venv"
-    venv.EnvBuilder(system_site_packages=True, with_pip=False).create(env)
-    python = env / ("Scripts/python.exe" if sys.platform == "win32" else "bin/python")
+    # installed beside the running interpreter's dependencies, run from outside the checkout
+    python = _venv_seeing_this_site(tmp_path / "venv")
     done = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install",
                            "--no-deps", "--no-index", "-q", str(wheel)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
