@@ -97,3 +97,87 @@ def test_file_split_holds_out_whole_takes_reproducibly(bvh_dir):
     assert file_split(d, 0.15, seed=0) == (train, test) and file_split(d, 0.15, seed=1) != (train, test)
     with pytest.raises(ValueError, match="test_share must be in"):
         file_split(d, 1.5)
+
+
+# ------------------------------------------------------------------ issue 18 section 4
+def test_by_file_never_holds_out_the_file_with_most_windows_when_others_can():
+    arrs = _arrays((300, 300, 2000, 300, 300))
+    for seed in range(8):
+        train, val, test = split(arrs, val=0.1, test=0.1, by="file", seed=seed, window=30, step=15)
+        assert set(train.index[0].tolist()) >= {2}, seed   # before: some seeds held it out
+        assert val.n_windows >= 17 and test.n_windows >= 17
+        assert 2 * train.n_windows >= train.n_windows + val.n_windows + test.n_windows
+
+
+def test_default_parts_leave_training_data_or_name_what_to_pass():
+    from motionzoo.data.splits import default_parts
+
+    assert default_parts([400] * 5, 30, 15, by="file") == (0.1, 0.1)
+    assert default_parts([400] * 500, 30, 15, by="window") == (500, 500)
+    # three equal files: 10 % of the windows is one file each, which leaves a third: one file each
+    assert default_parts([100] * 3, 30, 15, by="file") == (5, 5)
+    with pytest.raises(ValueError, match=r"a split by file needs 3 files long enough for a window "
+                                         r"\(31 frames: .*; 2 are: split by window \(by='window', "
+                                         r"--split-by window\), or train without validation"):
+        default_parts([400, 400, 20, 10], 30, 15, by="file")
+
+
+def test_split_record_names_each_parts_files_and_frames():
+    from motionzoo.data.splits import split_record
+
+    arr = np.arange(300, dtype=np.float32).reshape(100, 3)
+    train, val, test = split([arr, arr[:50] + 1], val=2, test=2, window=10, step=10, seed=0)
+    record = split_record({"train": train, "val": val, "test": test},
+                          labels={"array[1]": "b.bvh"}, digests={"array[0]": "d0"})
+    # seed 0 puts file 1 (4 windows: starts 0..30) last: test its last two windows (frames 20:41),
+    # val the last two before them that share no frame (file 0's start 80, file 1's start 0),
+    # training the windows of file 0 that share no frame with val (starts 0..60: frames 0:71)
+    assert record["test"] == {"windows": 2, "batches": 1, "files": [
+        {"file": "b.bvh", "windows": 2, "frames": [[20, 41]]}]}
+    assert record["val"]["files"] == [
+        {"file": "array[0]", "digest": "d0", "windows": 1, "frames": [[80, 91]]},
+        {"file": "b.bvh", "windows": 1, "frames": [[0, 11]]}]
+    assert record["train"]["files"] == [{"file": "array[0]", "digest": "d0", "windows": 7,
+                                         "frames": [[0, 71]]}]
+    assert split_record({"test": None}) == {"test": {"windows": 0, "batches": 0, "files": []}}
+
+
+def test_split_overlap_matches_copies_by_digest_and_presets_by_name():
+    from motionzoo.data.splits import split_overlap
+
+    trained = {"files": [{"file": "/a/x.bvh", "digest": "d1", "frames": [[0, 50], [80, 120]]},
+                         {"file": "/a/y.bvh", "digest": "d2", "frames": [[0, 100]]}]}
+    held = {"files": [{"file": "/copy/x.bvh", "digest": "d1", "frames": [[40, 90]]},
+                      {"file": "/a/y.bvh", "digest": "other", "frames": [[0, 100]]},
+                      {"file": "/b/z.bvh", "frames": [[0, 10]]}]}
+    assert split_overlap(trained, held) == [{"file": "/copy/x.bvh", "frames": [[40, 50], [80, 90]]}]
+    assert split_overlap({"files": [{"file": "z.bvh", "frames": [[0, 2**62]], "match": "name"}]},
+                         held) == [{"file": "/b/z.bvh", "frames": [[0, 10]]}]
+
+
+def test_split_warnings_name_small_and_one_file_parts():
+    from motionzoo.data.splits import split_warnings
+
+    train, val, test = split(_arrays((400, 250, 333)), val=3, test=0, window=20, step=10,
+                             batch_size=4, seed=0)
+    lines = split_warnings({"train": train, "val": val, "test": test})
+    assert lines == ["the validation split has 1 batch (3 windows, batch_size 4) from 1 file, "
+                     "fewer than 4: its figures are noisy",
+                     f"the validation split comes from one file (array[{val.index[0][0]}]): its "
+                     f"figures describe that take alone"]
+
+
+def test_file_split_reproduces_the_presets_held_out_takes(bvh_dir):
+    import json
+    from pathlib import Path
+
+    from motionzoo.data.splits import file_split
+    from motionzoo.presets import PRESETS_DIR
+
+    train, test = file_split(bvh_dir / "bandai_namco_dataset1", 0.15, seed=0)
+    for name in ("lstm3_long_small", "lstm3_small"):
+        card = json.loads((Path(PRESETS_DIR) / name / "card.json").read_text())
+        assert card["training"]["held_out"] == [Path(f).name for f in test]
+        assert card["training"]["held_out"] == card["quality"]["test_files"]
+        assert card["training"]["train_files"] == [Path(f).name for f in train]
+        assert len(card["training"]["train_files"]) == card["training"]["fingerprint"]["files"]

@@ -1,9 +1,15 @@
-"""Train / validation / test splits without leakage between overlapping windows."""
+"""Train / validation / test splits without leakage between overlapping windows.
+
+Also what a run records of its split (:func:`split_record`: the files and frame ranges of each
+part), the comparison of two records (:func:`split_overlap`, for leakage between runs), the
+default held-out sizes (:func:`default_parts`) and the warnings for parts too small to mean much
+(:func:`split_warnings`).
+"""
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -86,13 +92,29 @@ def _by_window(order: np.ndarray, fi: np.ndarray, st: np.ndarray, offsets: np.nd
     return train_sel, val_sel, test_sel
 
 
+def _file_rank(n_files: int, seed: int) -> np.ndarray:
+    """Each file's place in the seed's random order (the held-out parts come from its end)."""
+    rank = np.empty(n_files, dtype=np.int64)
+    rank[np.random.default_rng(seed).permutation(n_files)] = np.arange(n_files)
+    return rank
+
+
+def _held_out_order(counts: np.ndarray, rank: np.ndarray) -> np.ndarray:
+    """Files with windows in the order the held-out parts take them: from the end of the random
+    order, except that a file with more than half of all windows comes last (holding it out
+    would leave training the smaller half)."""
+    files = np.argsort(rank)[::-1]
+    files = files[counts[files] > 0]
+    big = counts[files] * 2 > counts.sum()
+    return np.concatenate([files[~big], files[big]])
+
+
 def _by_file(fi: np.ndarray, rank: np.ndarray, n_val: int,
              n_test: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(train, val, test) window indices: whole files from the end of the random ``rank``
     order go to test, then to validation, until each has ``n_test`` / ``n_val`` windows."""
     counts = np.bincount(fi, minlength=len(rank))
-    files = np.argsort(rank)[::-1]  # from the end of the random order
-    files = files[counts[files] > 0]
+    files = _held_out_order(counts, rank)
     cum = np.cumsum(counts[files])
     n_test_files = int(np.searchsorted(cum, n_test)) + 1 if n_test else 0
     cum_v = np.cumsum(counts[files[n_test_files:]])
@@ -162,9 +184,7 @@ def split(source_or_sequence: Any, *, val: float | int = 500, test: float | int 
     if n_val + n_test >= n:
         raise ValueError(f"val={val} and test={test} take {n_val} + {n_test} of the {n} windows; "
                          "nothing is left for training (use fractions such as val=0.1 for small data)")
-    rng = np.random.default_rng(seed)
-    rank = np.empty(len(store.arrays), dtype=np.int64)
-    rank[rng.permutation(len(store.arrays))] = np.arange(len(store.arrays))
+    rank = _file_rank(len(store.arrays), seed)
     if by == "window":
         order = np.lexsort((st, rank[fi]))  # files in random order, windows by start
         offsets = np.concatenate([[0], np.cumsum(store.lengths)])
@@ -209,3 +229,183 @@ def file_split(data: str | os.PathLike, test_share: float = 0.15,
     order = np.random.default_rng(seed).permutation(len(files))
     n_test = max(1, int(round(test_share * len(files))))
     return sorted(files[i] for i in order[n_test:]), sorted(files[i] for i in order[:n_test])
+
+
+# ------------------------------------------------------------------ defaults, records, checks
+#: A part with fewer batches than this gets a warning (:func:`split_warnings`).
+MIN_BATCHES = 4
+
+
+def default_parts(lengths: Any, window: int, step: int, *, by: str = "window",
+                  seed: int = 0) -> tuple[float | int, float | int]:
+    """The held-out sizes ``(val, test)`` a run uses when none are given.
+
+    - ``by="window"``: the paper's 500 / 500 windows when there are 5,000 or more, else 10 %
+      each.
+    - ``by="file"``: the same, unless whole files of that size would leave less than half the
+      windows (or no file) for training; then one file each for validation and test (the
+      window counts of the two files :func:`split` takes first; a file holding more than half
+      of all windows is taken last).
+
+    Args:
+        lengths: frames per file (files shorter than ``window + 1`` make no window).
+        window, step: the windowing.
+        by: ``"window"`` or ``"file"``.
+        seed: the split's seed (which files come last in its random order).
+
+    Raises:
+        ValueError: ``by="file"`` with fewer than 3 files long enough for a window; the message
+            says what to pass.
+
+    Example:
+        >>> default_parts([400] * 5, 30, 15, by="file")
+        (0.1, 0.1)
+        >>> default_parts([300, 300, 300, 300, 2000], 30, 15, by="file")   # the big one trains
+        (0.1, 0.1)
+        >>> default_parts([400, 400], 30, 15, by="file")   # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ValueError: a split by file needs 3 files long enough for a window (31 frames: ...
+    """
+    lengths = np.asarray(lengths, dtype=np.int64)
+    fi, _ = window_index(lengths, window, step)
+    n = int(fi.shape[0])
+    val, test = (500, 500) if n >= 5000 else (0.1, 0.1)
+    if by != "file":
+        return val, test
+    counts = np.bincount(fi, minlength=len(lengths))
+    files = _held_out_order(counts, _file_rank(len(lengths), seed))
+    if len(files) < 3:
+        raise ValueError(f"a split by file needs 3 files long enough for a window ({window + 1} "
+                         f"frames: one each for training, validation and test); {len(files)} "
+                         f"{'is' if len(files) == 1 else 'are'}: split by window (by='window', "
+                         f"--split-by window), or train without validation (val=0, --val 0)")
+    try:
+        train_sel, _, _ = _by_file(fi, _file_rank(len(lengths), seed), _count(val, n, "val"),
+                                   _count(test, n, "test"))
+        if 2 * len(train_sel) >= n:
+            return val, test
+    except ValueError:   # no file left for training
+        pass
+    return int(counts[files[1]]), int(counts[files[0]])
+
+
+def split_record(parts: Mapping[str, Any], *, labels: Mapping[str, str] | None = None,
+                 digests: Mapping[str, str] | None = None) -> dict:
+    """What a run stores of its split: per part, its windows, batches and the frames it uses.
+
+    Args:
+        parts: ``{"train": seq, "val": seq_or_None, "test": seq_or_None}`` MotionSequences.
+        labels: the name to record for a file label (e.g. the run directory's path of a file read
+            from elsewhere); default the label itself.
+        digests: a content hash per file label (recorded, so copies of a file are recognised).
+
+    Returns:
+        ``{part: {"windows": n, "batches": b, "files": [{"file": name, "digest": hash,
+        "windows": k, "frames": [[start, stop], ...]}, ...]}}``; ``frames`` are the frames the
+        part's windows (and their targets) cover in that file, as merged ``[start, stop)``
+        ranges (Python slices). A part that is None records no windows and no files.
+
+    Example:
+        >>> train, val, test = split("data/bvh", val=0.1, test=0.1)     # doctest: +SKIP
+        >>> split_record({"train": train, "val": val, "test": test})     # doctest: +SKIP
+        {'train': {'windows': 412, 'batches': 13, 'files': [...]}, ...}
+    """
+    labels, digests = dict(labels or {}), dict(digests or {})
+    out: dict[str, dict] = {}
+    for part, seq in parts.items():
+        if seq is None or not seq.n_windows:
+            out[part] = {"windows": 0, "batches": 0, "files": []}
+            continue
+        fi, st = seq.index
+        order = np.lexsort((st, fi))
+        fi, st = fi[order], st[order]
+        end = st + seq.window + 1
+        new = np.ones(len(fi), dtype=bool)
+        new[1:] = (fi[1:] != fi[:-1]) | (st[1:] > end[:-1])
+        heads = np.flatnonzero(new)
+        starts, stops, owner = st[heads], np.maximum.reduceat(end, heads), fi[heads]
+        counts = np.bincount(fi, minlength=len(seq.files))
+        names = seq.files
+        files = []
+        for f in np.unique(owner):
+            mine = owner == f
+            entry = {"file": labels.get(names[f], names[f])}
+            if names[f] in digests:
+                entry["digest"] = digests[names[f]]
+            entry["windows"] = int(counts[f])
+            entry["frames"] = [[int(a), int(b)] for a, b in zip(starts[mine], stops[mine])]
+            files.append(entry)
+        out[part] = {"windows": int(seq.n_windows), "batches": len(seq), "files": files}
+    return out
+
+
+def split_overlap(trained: Mapping, held_out: Mapping) -> list[dict]:
+    """Frames of ``held_out``'s files that ``trained`` used: two parts of :func:`split_record`.
+
+    Files are the same when their digests agree (copies in another folder included), or, where
+    a record has no digest, when their recorded names agree. A ``trained`` entry with
+    ``"match": "name"`` (a preset's training takes, known by name only) matches any held-out
+    file of that file name.
+
+    Returns:
+        ``[{"file": held-out file name, "frames": [[start, stop], ...]}]``, empty when the parts
+        share no frame.
+
+    Example:
+        >>> a = {"files": [{"file": "x.bvh", "digest": "d1", "frames": [[0, 100]]}]}
+        >>> b = {"files": [{"file": "/data/x.bvh", "digest": "d1", "frames": [[90, 200]]}]}
+        >>> split_overlap(a, b)
+        [{'file': '/data/x.bvh', 'frames': [[90, 100]]}]
+    """
+    by_digest: dict[str, list] = {}
+    by_name: dict[str, list] = {}
+    by_base: dict[str, list] = {}
+    for entry in trained.get("files", []):
+        if entry.get("match") == "name":
+            by_base.setdefault(Path(entry["file"]).name, []).extend(entry.get("frames", []))
+            continue
+        if entry.get("digest"):
+            by_digest.setdefault(entry["digest"], []).extend(entry.get("frames", []))
+        by_name.setdefault(entry["file"], []).append(entry)
+    found = []
+    for entry in held_out.get("files", []):
+        same_name = by_name.get(entry["file"], [])
+        if entry.get("digest"):
+            ranges = by_digest.get(entry["digest"], []) + [
+                r for e in same_name if not e.get("digest") for r in e.get("frames", [])]
+        else:
+            ranges = [r for e in same_name for r in e.get("frames", [])]
+        ranges = ranges + by_base.get(Path(entry["file"]).name, [])
+        common = [[max(a, c), min(b, d)] for a, b in entry.get("frames", []) for c, d in ranges
+                  if max(a, c) < min(b, d)]
+        if common:
+            found.append({"file": entry["file"], "frames": sorted(common)})
+    return found
+
+
+def split_warnings(parts: Mapping[str, Any], *, min_batches: int = MIN_BATCHES) -> list[str]:
+    """One line per part too small to mean much: fewer than ``min_batches`` batches, or one file.
+
+    Example:
+        >>> split_warnings({"train": train, "val": val})   # doctest: +SKIP
+        ['the training split has 1 batch per epoch (20 windows, batch_size 32) ...']
+    """
+    what = {"train": "training", "val": "validation", "test": "test"}
+    lines = []
+    for part, seq in parts.items():
+        if seq is None or not seq.n_windows:
+            continue
+        name = what.get(part, part)
+        n_files = int(np.unique(seq.index[0]).size)
+        batches = len(seq)
+        if batches < min_batches:
+            use = ("each epoch takes that few optimizer steps, and the normaliser and early stopping "
+                   "see little data" if part == "train" else "its figures are noisy")
+            lines.append(f"the {name} split has {batches} batch{'es' if batches != 1 else ''} "
+                         f"({seq.n_windows} windows, batch_size {seq.batch_size}) from {n_files} "
+                         f"file{'s' if n_files != 1 else ''}, fewer than {min_batches}: {use}")
+        if n_files == 1:
+            only = Path(seq.files[int(seq.index[0][0])]).name
+            lines.append(f"the {name} split comes from one file ({only}): its figures describe "
+                         f"that take alone")
+    return lines

@@ -72,6 +72,11 @@ def _markdown(card: Mapping) -> str:
              f"- command: `{card['training']['command']}`",
              f"- data: {card['training']['data']}",
              f"- split: {card['training']['split']}",
+             *([f"- held-out takes ({len(card['training']['held_out'])}, never trained on; "
+                f"card.json lists them under training.held_out, the training takes under "
+                f"training.train_files): "
+                + ", ".join(f"`{n}`" for n in card["training"]["held_out"])]
+               if card["training"].get("held_out") else []),
              f"- trained: {card['training']['epochs']} epochs, best val_loss "
              f"{card['training'].get('best_val_loss')}",
              f"- conventions: {card['conventions']['representation']} representation, "
@@ -119,6 +124,16 @@ def write_seed(directory: str | os.PathLike, take: str | os.PathLike, frames: in
     _write_text(directory / CARD, json.dumps(card, indent=1))
     _write_text(directory / CARD_MD, _markdown(card))
     return entry
+
+
+def _train_files(training: Mapping) -> list[str]:
+    """The file names of a run's training data (its recorded source)."""
+    from motionzoo.data.sources import resolve_paths
+
+    try:
+        return sorted(p.name for p in resolve_paths(training.get("source")) or [])
+    except (TypeError, ValueError, OSError):   # moved or array data: not recorded
+        return []
 
 
 def make_preset(run_dir: str | os.PathLike, name: str, *, out_root: str | os.PathLike = PRESETS_DIR,
@@ -187,7 +202,10 @@ def make_preset(run_dir: str | os.PathLike, name: str, *, out_root: str | os.Pat
                      "best_val_loss": state.get("best"),
                      "validation": {k: _clean(v) for k, v in run.metrics.items()},
                      "fingerprint": run.training.get("fingerprint"),
-                     "windows": run.training.get("windows")},
+                     "windows": run.training.get("windows"),
+                     # by name: motionzoo evaluate refuses scoring the preset on its training takes
+                     "held_out": [Path(f).name for f in test_files],
+                     "train_files": _train_files(run.training)},
         "created": datetime.date.today().isoformat(),
     }
     _write_text(directory / CARD, json.dumps(card, indent=1))
