@@ -24,7 +24,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", required=True, help="BVH file with the model's joints")
     parser.add_argument("--start", type=int, default=0, help="first frame of the seed window")
     parser.add_argument("--frames", type=int, default=400, help="frames to generate")
-    parser.add_argument("--out", default="generated.gif")
+    parser.add_argument("--out", default="generated.gif", help=".gif, or .mp4 with motionzoo[video]")
     parser.add_argument("--bvh", default=None, help="also write a BVH file here")
     args = parser.parse_args(argv)
 
@@ -35,7 +35,8 @@ def main(argv=None) -> int:
     seed, skeleton, fps = seed_window(model, args.seed, start=args.start)
     generated = motionzoo.generate(model, seed, args.frames)      # arrays in, arrays out
     sequence = np.concatenate([seed, generated])
-    animate_skeleton(sequence, skeleton.parents, args.out, seed_frames=len(seed), fps=min(fps, 30))
+    # the skeleton (rest offsets) chooses the links drawn; real time up to 30 fps; .mp4 works too
+    animate_skeleton(sequence, skeleton, args.out, seed_frames=len(seed), fps=fps)
     print(f"wrote {args.out}")
     if args.bvh:
         # the same as motionzoo.write_bvh(path, motionzoo.generate(model, args.seed, n,

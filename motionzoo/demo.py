@@ -111,7 +111,8 @@ def run_demo(out: str | Path = "demo_out", *, minutes: float = 5.0, seed: int = 
                                      seed_frames=len(seeds[0]), skeleton=best.skeleton, fps=test.fps)
     preset_rows, card = _preset_generation(out, eval_frames, written, verbose=verbose)
     if "preset_gif" in written:
-        demo_motion = (motion, test.parents, len(seeds[0]))
+        # the skeleton, not bare parents: its rest offsets choose the links drawn
+        demo_motion = (motion, best.skeleton if best.skeleton is not None else test.parents, len(seeds[0]))
         strip = {f"this demo's {best.name}\n(synthetic, minutes)": demo_motion, **preset_rows}
         plots.plot_pose_strip(strip, out / "demo_vs_preset.png", fps=test.fps)
         written["strip"] = out / "demo_vs_preset.png"
@@ -147,4 +148,4 @@ def _preset_generation(out: Path, n_frames: int, written: dict, *, verbose: int)
     written["preset_gif"] = save_generated(out / f"preset_{HEADLINE}_generated.gif", whole,
                                            seed_frames=len(seed), skeleton=skeleton, fps=fps,
                                            cm_per_unit=model.conventions.cm_per_unit)
-    return {f"preset {HEADLINE}\n(real takes)": (whole, skeleton.parents, len(seed))}, model.preset_card
+    return {f"preset {HEADLINE}\n(real takes)": (whole, skeleton, len(seed))}, model.preset_card

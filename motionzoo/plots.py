@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -32,13 +33,13 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from motionzoo import metrics
 from motionzoo._io import atomic_path
 from motionzoo.evaluation import GROUND_TRUTH, EvaluationReport
 from motionzoo.layout import to_joints
 
 __all__ = ["plot_ijv_per_frame", "plot_ijv_per_joint", "plot_ijv_vs_energy", "plot_retention", "save_figures",
-           "animate_skeleton", "plot_pose_strip", "SEED_COLOR", "GENERATED_COLOR"]
+           "animate_skeleton", "SkeletonAnimation", "drawn_links", "ground_height", "plot_pose_strip",
+           "SEED_COLOR", "GENERATED_COLOR", "VIEWS", "VIDEO_FORMATS"]
 
 SEED_COLOR = "tab:blue"
 GENERATED_COLOR = "tab:green"
@@ -281,6 +282,10 @@ def plot_retention(report: EvaluationReport | Mapping[str, np.ndarray], path: st
 
 # --- skeleton animation -------------------------------------------------------------------
 _AXES = {"x": 0, "y": 1, "z": 2}
+#: The views :func:`animate_skeleton` draws: orthographic ``front``, ``side``, ``top``; perspective ``3d``.
+VIEWS = ("front", "side", "top", "3d")
+#: The files :func:`animate_skeleton` writes, by extension (``.mp4`` needs the ``[video]`` extra).
+VIDEO_FORMATS = (".gif", ".mp4")
 
 
 def save_figures(report: EvaluationReport, directory: str | os.PathLike) -> dict[str, Path]:
@@ -322,7 +327,547 @@ def _view_axes(view: str, up: str) -> tuple[int, int]:
         return rest[1], u
     if view == "top":
         return rest[0], rest[1]
-    raise ValueError(f"animate_skeleton: views: expected 'front', 'side', 'top' or '3d', found {view!r}")
+    raise ValueError(f"animate_skeleton: views: expected any of {', '.join(map(repr, VIEWS))}, "
+                     f"found {view!r}")
+
+
+def _skeleton_parts(skeleton: Any, offsets: Any = None, *, where: str = "animate_skeleton"
+                    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """(parents (J,), rest offsets (J, 3) or None, "has position channels" (J,) or None) of a
+    ``Skeleton`` (anything with ``parents``, ``offsets`` and ``channels``) or of parent indices."""
+    moving = None
+    if hasattr(skeleton, "parents"):
+        parents = np.asarray(skeleton.parents, dtype=int).reshape(-1)
+        if offsets is None:
+            offsets = getattr(skeleton, "offsets", None)
+        channels = getattr(skeleton, "channels", None)
+        if channels is not None and len(channels) == parents.size:
+            moving = np.array([any(str(c).lower().endswith("position") for c in ch) for ch in channels],
+                              dtype=bool)
+    else:
+        parents = np.asarray(skeleton, dtype=int).reshape(-1)
+    if offsets is not None:
+        offsets = np.asarray(offsets, dtype=float)
+        if offsets.shape != (parents.size, 3):
+            raise ValueError(f"{where}: offsets: expected ({parents.size}, 3) rest offsets, one per "
+                             f"joint, found shape {offsets.shape}")
+    return parents, offsets, moving
+
+
+def _links(parents: np.ndarray, offsets: np.ndarray | None, moving: np.ndarray | None,
+           real: np.ndarray | None, *, rtol: float) -> tuple[np.ndarray, np.ndarray]:
+    """drawn_links on checked parts; ``real`` (F, J, 3) frames whose link lengths are trusted."""
+    J = parents.size
+    has_parent = parents >= 0
+    up = np.where(has_parent, parents, np.arange(J))
+    if offsets is not None:
+        rest = np.linalg.norm(offsets, axis=1)
+        tiny_rel = 1e-9
+    elif real is not None and real.shape[0]:
+        rest = np.median(np.linalg.norm(real - real[:, up], axis=-1), axis=0)
+        tiny_rel = 1e-4                               # positions stored as float32
+    else:
+        raise ValueError("drawn_links: expected rest offsets (a Skeleton, or offsets=) or seed frames")
+    rest = np.where(has_parent, rest, 0.0)
+    zero = has_parent & (rest <= tiny_rel * max(float(rest.max(initial=0.0)), 1e-300))
+    top = np.arange(J)                    # where a joint's children are drawn from
+    for j in range(J):                    # parents precede children: one pass over the joints
+        if zero[j]:
+            top[j] = top[parents[j]]
+    child = np.flatnonzero(has_parent & ~zero)
+    anchor = top[parents[child]]
+    if real is not None and real.shape[0] > 1 and child.size:
+        length = np.linalg.norm(real[:, child] - real[:, anchor], axis=-1)     # (F, K)
+        extent = float(np.ptp(real.reshape(-1, 3), axis=0).max())
+        varies = np.ptp(length, axis=0) > rtol * length.mean(0) + 1e-6 * extent
+        if moving is not None:
+            varies &= moving[child]       # a child without position channels is a bone by its channels
+        if not varies.all():
+            child, anchor = child[~varies], anchor[~varies]
+    return child, anchor
+
+
+def drawn_links(skeleton: Any, seed: Any = None, *, offsets: Any = None,
+                rtol: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The links a skeleton picture draws, from the skeleton and real frames, never generated ones.
+
+    - Every link with a non-zero rest length (the joint's OFFSET) is drawn.
+    - A zero-length link (CMU's LHipJoint, LeftCollar, lowerback: a joint at its parent) is
+      drawn through: its children are drawn to the nearest ancestor with a rest length (or a
+      root), so the figure stays connected.
+    - Translation links are left out: a link whose child carries position channels and whose
+      length changes over the seed frames by more than ``rtol`` (Bandai-Namco's static
+      ``joint_Root`` -> ``Hips`` carries the world translation; drawn, it is a line to the
+      world origin). A seed that stands still cannot show this, so its link stays drawn.
+
+    Args:
+        skeleton: a :class:`motionzoo.bvh.Skeleton` (parents, rest offsets and channels), or
+            (J,) parent indices; with bare parents, rest lengths come from ``offsets`` or else
+            from the seed frames (their median link length), and any link may be a translation.
+        seed: (F, J, 3) or (F, 3J) real frames (the seed window), or None.
+        offsets: (J, 3) rest offsets, overriding the skeleton's.
+        rtol: the change in length, relative to the link's mean over the seed, beyond which a
+            link is a translation (not a bone); default 0.02 for a Skeleton (only children with
+            position channels are checked) and 0.5 for bare parents (every link is checked).
+
+    Returns:
+        ``(child (K,), drawn_to (K,))``: the segments ``positions[:, child]`` to
+        ``positions[:, drawn_to]``.
+
+    Raises:
+        ValueError: no rest offsets and no seed frames, or arrays of the wrong shape.
+
+    Example:
+        >>> parents = [-1, 0, 1, 2]                     # hips, a zero-length collar, arm, hand
+        >>> offsets = [[0, 0, 0], [0, 0, 0], [10, 0, 0], [20, 0, 0]]
+        >>> child, drawn_to = drawn_links(parents, offsets=offsets)
+        >>> child.tolist(), drawn_to.tolist()           # the arm is drawn to the hips
+        ([2, 3], [0, 2])
+    """
+    parents, offsets, moving = _skeleton_parts(skeleton, offsets, where="drawn_links")
+    real = None
+    if seed is not None:
+        real = np.asarray(seed, dtype=float)
+        if real.ndim == 2 and real.shape[1] == 3 * parents.size:
+            real = to_joints(real, parents.size)
+        if real.ndim != 3 or real.shape[1:] != (parents.size, 3):
+            raise ValueError(f"drawn_links: seed: expected (F, {parents.size}, 3) or "
+                             f"(F, {3 * parents.size}) frames, found shape {np.shape(seed)}")
+    if rtol is None:
+        rtol = 0.02 if moving is not None else 0.5
+    return _links(parents, offsets, moving, real, rtol=rtol)
+
+
+def ground_height(positions: Any, up: str = "y", *, joints: Any = None, q: float = 5.0) -> float:
+    """Height of the floor under a motion, estimated from the feet.
+
+    The lowest joint's height in each frame (the feet or toes, standing or walking), and of
+    those the ``q``-th percentile over frames, so a jump or a stray frame does not lift it.
+
+    Args:
+        positions: (F, J, 3) joint positions (or (J, 3) for one frame).
+        up: the vertical axis, ``"x"``, ``"y"`` or ``"z"``.
+        joints: the joints to consider (e.g. those drawn); default all.
+        q: the percentile over frames, 0-100.
+
+    Returns:
+        The floor's height on the ``up`` axis, in the positions' units.
+
+    Example:
+        >>> pos = np.zeros((4, 2, 3)); pos[:, 1, 1] = 100; pos[:, 0, 1] = [0, 0, 30, 0]  # a hop
+        >>> float(ground_height(pos))
+        0.0
+    """
+    if up not in _AXES:
+        raise ValueError(f"ground_height: up: expected 'x', 'y' or 'z', found {up!r}")
+    pos = np.asarray(positions, dtype=float)
+    pos = pos[None] if pos.ndim == 2 else pos
+    if pos.ndim != 3 or pos.shape[-1] != 3 or pos.shape[0] == 0:
+        raise ValueError(f"ground_height: positions: expected (F, J, 3), found shape {np.shape(positions)}")
+    if joints is not None:
+        pos = pos[:, np.asarray(joints, dtype=int)]
+    return float(np.percentile(pos[..., _AXES[up]].min(axis=1), q))
+
+
+def _mirror_names(name: str) -> list[str]:
+    """The names a left-side joint's right twin may have (Left/Right, L.../R..., l.../r..., ..._L/_R)."""
+    out = {name.replace("Left", "Right"), name.replace("left", "right"), name.replace("LEFT", "RIGHT"),
+           re.sub(r"(?:(?<=^)|(?<=[:_.\s]))L(?=[A-Z_0-9])", "R", name),
+           re.sub(r"(?:(?<=^)|(?<=[:_.\s]))l(?=[a-z])", "r", name),
+           re.sub(r"([_.\s])L$", r"\1R", name), re.sub(r"([_.\s])l$", r"\1r", name)}
+    out.discard(name)
+    return sorted(out)
+
+
+def _facing_frame(ref: np.ndarray, names: Sequence[str] | None, up: str) -> np.ndarray:
+    """(3, 3) rotation whose columns are the character's left, up and facing directions.
+
+    The left direction is the mean of (left joint - right joint) over the frames ``ref`` and
+    every left/right pair of joint names, flattened onto the ground. Without names (or pairs)
+    it is the first ground axis after ``up``, as the data's axes are.
+    """
+    u = _AXES[up]
+    e_up = np.eye(3)[u]
+    left = np.eye(3)[(u + 1) % 3] if u != 1 else np.eye(3)[0]
+    if names:
+        index = {str(n): j for j, n in enumerate(names)}
+        pairs = [(j, index[m]) for j, n in enumerate(map(str, names)) for m in _mirror_names(n)
+                 if m in index and index[m] != j]
+        if pairs:
+            a, b = np.array(pairs).T
+            across = (ref[:, a] - ref[:, b]).mean(axis=(0, 1))
+            across = across - across @ e_up * e_up
+            if np.linalg.norm(across) > 1e-6 * max(float(np.ptp(ref.reshape(-1, 3), 0).max()), 1e-12):
+                left = across / np.linalg.norm(across)
+    facing = np.cross(left, e_up)
+    return np.stack([left, e_up, facing], axis=1)
+
+
+def _moving_average(x: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving average over axis 0 (edges padded with the end values)."""
+    if width <= 1 or x.shape[0] < 2:
+        return x.copy()
+    half = width // 2
+    padded = np.concatenate([np.repeat(x[:1], half, 0), x, np.repeat(x[-1:], half, 0)])
+    c = np.cumsum(np.concatenate([np.zeros_like(x[:1]), padded]), axis=0)
+    return (c[2 * half + 1:] - c[:-2 * half - 1]) / (2 * half + 1)
+
+
+def _nice_step(length: float) -> float:
+    """A round grid spacing (1, 2 or 5 times a power of ten) near ``length``."""
+    k = 10.0 ** np.floor(np.log10(max(length, 1e-12)))
+    return float(min((m * k for m in (1, 2, 5, 10)), key=lambda s: abs(np.log(s / length))))
+
+
+def _ordinal(n: int) -> str:
+    return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
+
+
+class _PaletteLookup:
+    """RGB images -> indices of the nearest palette entry, exactly (Pillow's own mapping goes
+    through a coarse colour cube: white came out grey). Colours seen before are looked up."""
+
+    def __init__(self, entries: np.ndarray):
+        self.entries = np.asarray(entries, dtype=np.int32)
+        self.table = np.full(1 << 24, -1, dtype=np.int16)
+
+    def __call__(self, rgb: np.ndarray) -> np.ndarray:
+        c = rgb.astype(np.int32)
+        codes = (c[..., 0] << 16) | (c[..., 1] << 8) | c[..., 2]
+        index = self.table[codes]
+        missing = index < 0
+        if missing.any():
+            new = np.unique(codes[missing])
+            colours = np.stack([new >> 16, (new >> 8) & 255, new & 255], axis=1)
+            d = ((colours[:, None, :] - self.entries[None]) ** 2).sum(-1)
+            self.table[new] = d.argmin(1)
+            index = self.table[codes]
+        return index.astype(np.uint8)
+
+
+class SkeletonAnimation:
+    """A skeleton animation built once and redrawn frame by frame (its artists reused).
+
+    Seed frames are blue, generated frames green. Each view follows the character: the
+    ``front`` and ``side`` views (orthographic, looking along the two ground axes) show a
+    ground plane estimated from the feet (:func:`ground_height`) with marks every grid step,
+    and the root's travelled path; the ``top`` view shows the root's whole path (dotted), the
+    travelled part solid and the character on it, over a floor grid, at the character's scale;
+    ``3d`` is a perspective view over the floor grid. Links come from the skeleton and the seed
+    frames (:func:`drawn_links`). Frames are shown at the motion's own rate up to ``max_fps``
+    (every ``stride``-th frame beyond it, said on the figure), so it plays in real time.
+
+    Args:
+        positions: (F, J, 3) or (F, 3J) joint positions, the seed's frames first.
+        skeleton: a :class:`motionzoo.bvh.Skeleton` (preferred: its rest offsets choose the
+            links), or (J,) parent indices.
+        seed_frames: how many leading frames are seed (real; drawn blue).
+        fps: frame rate of ``positions``.
+        views: any of :data:`VIEWS`, drawn side by side.
+        offsets: (J, 3) rest offsets, when ``skeleton`` is bare parents.
+        up: the vertical axis of the data (``"y"`` for BVH).
+        max_fps: the highest rate shown (GIFs play at most 50 frames per second).
+        max_frames: upper bound on the frames shown (None: no bound).
+        size: inches per view.
+        dpi: resolution.
+        title: figure title; the frame counter follows it.
+
+    Attributes:
+        figure: the matplotlib Figure.
+        frames: indices into ``positions`` of the frames shown.
+        stride: ``frames`` step; ``rate``: frames shown per second (``fps / stride``).
+        note: the Text saying the rate (and the subsampling, if any).
+        child, drawn_to: the links drawn (:func:`drawn_links`); ``ground``: the floor height.
+
+    Example:
+        >>> anim = SkeletonAnimation(motion, skeleton, seed_frames=60, fps=120)   # doctest: +SKIP
+        >>> anim.rate, anim.note.get_text()                                       # doctest: +SKIP
+        (30.0, '120 fps motion: every 4th frame shown (30 fps)')
+        >>> anim.save("walk.gif")                                                 # doctest: +SKIP
+    """
+
+    def __init__(self, positions: Any, skeleton: Any, seed_frames: int = 0, fps: float = 30,
+                 views: Sequence[str] = ("front", "side", "top"), *, offsets: Any = None,
+                 up: str = "y", max_fps: float = 30.0, max_frames: int | None = 2000,
+                 size: float = 3.0, dpi: int = 72, title: str | None = None, face: bool = True,
+                 path: Any = None):
+        parents, offsets, moving = _skeleton_parts(skeleton, offsets)
+        views = tuple(views)
+        for view in views:
+            if view not in VIEWS:
+                _view_axes(view, "y")                                  # raises, naming VIEWS
+        pos = _animation_positions(positions, parents, path, up=up, views=views, fps=fps,
+                                   max_frames=max_frames if max_frames is not None else 1)
+        if not max_fps > 0:
+            raise ValueError(f"animate_skeleton: max_fps must be > 0, found {max_fps!r}")
+        n = pos.shape[0]
+        self.positions, self.fps, self.up, self.views, self.title = pos, float(fps), up, views, title
+        self.seed_frames = int(np.clip(seed_frames, 0, n))
+        # the motion's own rate up to max_fps (a 30.00003 fps take is 30 fps: no stride of 2)
+        stride = max(math.ceil(fps / max_fps - 1e-3), 1)
+        if max_frames is not None:
+            stride = max(stride, math.ceil(n / max_frames))
+        self.stride = stride
+        self.frames = np.arange(0, n, stride)
+        self.rate = self.fps / stride
+        real = pos[:self.seed_frames] if self.seed_frames >= 2 else None
+        if real is None and offsets is None and moving is None:
+            # no skeleton and no seed: links that keep their length in the frames given (loosely:
+            # generated bones wobble by a few percent, a translation link by metres)
+            self.child, self.drawn_to = _links(parents, None, None, pos, rtol=0.5)
+        elif real is None:
+            self.child, self.drawn_to = _links(parents, offsets, moving, pos[:min(n, 2 * int(fps) + 2)],
+                                               rtol=0.5 if moving is None else 0.05)
+        else:
+            self.child, self.drawn_to = _links(parents, offsets, moving, real,
+                                               rtol=0.02 if moving is not None else 0.5)
+        # turn the ground plane so "front" faces the character (the seed's facing, from its
+        # left/right joints); then everything below works y-up, facing +z, left at +x
+        names = getattr(skeleton, "names", None)
+        ref = pos[:self.seed_frames] if self.seed_frames >= 1 else pos[:min(n, 2 * int(fps) + 2)]
+        self.facing = _facing_frame(ref, names, up) if face else _facing_frame(ref, None, up)
+        self.positions = pos @ self.facing
+        self.up = "y"
+        self._layout()
+        self._build(size, dpi)
+
+    # ------------------------------------------------------------------ geometry
+    def _layout(self) -> None:
+        pos, u = self.positions, _AXES[self.up]
+        body_joints = np.unique(np.concatenate([self.child, self.drawn_to]))
+        if body_joints.size == 0:
+            body_joints = np.arange(pos.shape[1])
+        body = pos[:, body_joints]
+        ref = body[:self.seed_frames] if self.seed_frames >= 1 else body
+        self.ground = ground_height(ref, self.up)
+        tall = np.median(ref[..., u].max(1)) - self.ground
+        reach = np.median(np.ptp(ref, axis=1).max(-1))
+        self.height = max(float(tall), float(reach), 1e-9)
+        g = [a for a in range(3) if a != u]                            # the ground axes
+        self.root = int(body_joints.min())        # the drawn tree's top joint (Hips), the path traced
+        self.path = pos[:, self.root]                                  # (F, 3)
+        smooth = _moving_average(self.path, max(int(round(0.5 * self.fps)), 1))
+        self.center = smooth
+        H, ground = self.height, self.ground
+        top_height = float(np.clip(body[..., u].max(), ground + 1.1 * H, ground + 2.5 * H))
+        self.vlim = (ground - 0.12 * H, top_height + 0.06 * H)
+        self.half_side = (self.vlim[1] - self.vlim[0]) / 2
+        self.half_top = 0.85 * H
+        self.step = _nice_step(H / 2)
+        lo = pos[..., g].reshape(-1, 2).min(0) - 2 * H
+        hi = pos[..., g].reshape(-1, 2).max(0) + 2 * H
+        self._ground_box = {a: (lo[i], hi[i]) for i, a in enumerate(g)}
+
+    def _grid_values(self, axis: int, lo: float | None = None, hi: float | None = None) -> np.ndarray:
+        a, b = self._ground_box[axis] if lo is None else (lo, hi)
+        return np.arange(np.floor(a / self.step), np.ceil(b / self.step) + 1) * self.step
+
+    # ------------------------------------------------------------------ figure
+    def _build(self, size: float, dpi: int) -> None:
+        k = len(self.views)
+        fig = _figure(figsize=(size * k, size + 0.55), dpi=dpi)
+        fig.subplots_adjust(left=0.01, right=0.99, bottom=0.09, top=0.84, wspace=0.04)
+        self.figure = fig
+        self._views = [self._view_3d(fig, k, i) if view == "3d" else self._view_2d(fig, k, i, view)
+                       for i, view in enumerate(self.views)]
+        self.label = fig.suptitle("", fontsize=10)
+        # blitting: the frame (axes, titles, note) is drawn once, then per frame only what moves
+        self._blit = "3d" not in self.views
+        self._background = None
+        if self._blit:
+            for view in self._views:
+                for artist in view["moving"]:
+                    artist.set_animated(True)
+            self.label.set_animated(True)
+        if self.stride > 1:
+            note = (f"{self.fps:.4g} fps motion: every {_ordinal(self.stride)} frame shown "
+                    f"({self.rate:.3g} fps)")
+        else:
+            note = f"{self.fps:.4g} fps, every frame shown"
+        self.note = fig.text(0.01, 0.015, note + f"  |  grid {self.step:g} units", fontsize=7,
+                             color="0.35")
+
+    def _view_2d(self, fig: Figure, k: int, i: int, view: str) -> dict:
+        h, v = _view_axes(view, self.up)
+        ax = fig.add_subplot(1, k, i + 1)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xticks([]), ax.set_yticks([])
+        ax.set_title(view, fontsize=9, pad=2)
+        ground_axes = self._ground_box
+        if view == "top":
+            rows = self._grid_values(v)
+            cols = self._grid_values(h)
+            (h0, h1), (v0, v1) = ground_axes[h], ground_axes[v]
+            grid = [[(x, v0), (x, v1)] for x in cols] + [[(h0, y), (h1, y)] for y in rows]
+            moving = [ax.add_collection(LineCollection(grid, colors="0.88", linewidths=0.8, zorder=0)),
+                      ax.plot(self.path[:, h], self.path[:, v], ":", color="0.6", lw=1, zorder=1)[0]]
+            if np.cross(np.eye(3)[h], np.eye(3)[v])[_AXES[self.up]] < 0:
+                ax.invert_yaxis()   # seen from above, not mirrored (y-up: z points down the screen)
+        else:
+            g0, g1 = ground_axes[h]
+            ax.axhspan(self.ground - 50 * self.height, self.ground, color="0.93", lw=0, zorder=0)
+            ax.axhline(self.ground, color="0.55", lw=1, zorder=1)
+            marks = [[(x, self.ground), (x, self.ground - 0.07 * self.height)]
+                     for x in self._grid_values(h, g0, g1)]
+            moving = [ax.add_collection(LineCollection(marks, colors="0.55", linewidths=1, zorder=1))]
+            ax.set_ylim(*self.vlim)
+        seed_path, = ax.plot([], [], color=SEED_COLOR, lw=1, alpha=0.6, zorder=2)
+        gen_path, = ax.plot([], [], color=GENERATED_COLOR, lw=1, alpha=0.6, zorder=2)
+        bones = LineCollection([], linewidths=2, colors=SEED_COLOR, zorder=3, capstyle="round")
+        ax.add_collection(bones)
+        return {"kind": view, "ax": ax, "hv": (h, v), "bones": bones, "paths": (seed_path, gen_path),
+                "moving": moving + [seed_path, gen_path, bones]}
+
+    def _view_3d(self, fig: Figure, k: int, i: int) -> dict:
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+        ax = fig.add_subplot(1, k, i + 1, projection="3d")
+        u = _AXES[self.up]
+        # matplotlib's 3-D z is up; (u+1, u+2, u) keeps the data's handedness (y up: X=z, Y=x, Z=y)
+        order = [(u + 1) % 3, (u + 2) % 3, u]
+        ax.set_proj_type("persp", focal_length=0.4)
+        ax.set_box_aspect((1, 1, 1), zoom=1.35)   # equal ranges below: the same scale on every axis
+        ax.view_init(elev=12, azim=30)
+        ax.set_xticks([]), ax.set_yticks([]), ax.set_zticks([])
+        ax.set_axis_off()
+        ax.set_title("3d", fontsize=9, pad=2)
+        grid = Line3DCollection([], colors="0.8", linewidths=0.7, axlim_clip=True)
+        ax.add_collection3d(grid, autolim=False)
+        seed_path, = ax.plot([], [], [], color=SEED_COLOR, lw=1, alpha=0.6, axlim_clip=True)
+        gen_path, = ax.plot([], [], [], color=GENERATED_COLOR, lw=1, alpha=0.6, axlim_clip=True)
+        bones = Line3DCollection([], colors=SEED_COLOR, linewidths=2)
+        ax.add_collection3d(bones, autolim=False)
+        return {"kind": "3d", "ax": ax, "order": order, "bones": bones, "grid": grid,
+                "paths": (seed_path, gen_path)}
+
+    # ------------------------------------------------------------------ frames
+    def draw(self, f: int) -> None:
+        """Update every view to frame ``f`` of the positions (no rendering)."""
+        f = int(f)
+        seed = f < self.seed_frames
+        color = SEED_COLOR if seed else GENERATED_COLOR
+        segments = np.stack([self.positions[f, self.child], self.positions[f, self.drawn_to]], axis=1)
+        split = min(f + 1, self.seed_frames)                 # seed part of the travelled path
+        travelled = (self.path[:split], self.path[max(self.seed_frames - 1, 0):f + 1] if not seed
+                     else self.path[:0])
+        c = self.center[f]
+        for view in self._views:
+            bones, ax = view["bones"], view["ax"]
+            bones.set_color(color)
+            if view["kind"] == "3d":
+                order = view["order"]
+                bones.set_segments(segments[:, :, order])
+                half = 0.6 * self.height
+                x0, y0 = c[order[0]], c[order[1]]
+                ax.set_xlim(x0 - half, x0 + half)
+                ax.set_ylim(y0 - half, y0 + half)
+                ax.set_zlim(self.ground, self.ground + 2 * half)
+                gx = self._grid_values(order[0], x0 - half, x0 + half)
+                gy = self._grid_values(order[1], y0 - half, y0 + half)
+                z = self.ground
+                view["grid"].set_segments(
+                    [[(x, y0 - half, z), (x, y0 + half, z)] for x in gx]
+                    + [[(x0 - half, y, z), (x0 + half, y, z)] for y in gy])
+                for line, part in zip(view["paths"], travelled):
+                    line.set_data_3d(part[:, order[0]], part[:, order[1]], np.full(len(part), z))
+            else:
+                h, v = view["hv"]
+                bones.set_segments(segments[:, :, [h, v]])
+                for line, part in zip(view["paths"], travelled):
+                    line.set_data(part[:, h], part[:, v])
+                if view["kind"] == "top":
+                    half = self.half_top
+                    ax.set_xlim(c[h] - half, c[h] + half)
+                    ends = (c[v] + half, c[v] - half) if ax.yaxis_inverted() else (c[v] - half, c[v] + half)
+                    ax.set_ylim(*ends)
+                else:
+                    ax.set_xlim(c[h] - self.half_side, c[h] + self.half_side)
+        state = "seed" if seed else "generated"
+        self.label.set_text(f"{self.title + '   ' if self.title else ''}frame {f + 1}/{len(self.positions)}"
+                            f"  {f / self.fps:.2f} s  ({state})")
+        self.label.set_color(color)
+
+    def render(self, f: int) -> np.ndarray:
+        """Frame ``f`` drawn: an (H, W, 3) uint8 RGB image."""
+        self.draw(f)
+        canvas = self.figure.canvas
+        if not self._blit:
+            canvas.draw()
+        else:
+            if self._background is None:
+                canvas.draw()                             # everything that stays, once
+                self._background = canvas.copy_from_bbox(self.figure.bbox)
+            else:
+                canvas.restore_region(self._background)
+            for view in self._views:
+                for artist in view["moving"]:
+                    view["ax"].draw_artist(artist)
+            self.figure.draw_artist(self.label)
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+    def durations_ms(self) -> np.ndarray:
+        """How long each shown frame lasts in a GIF (ms, whole hundredths): real time overall,
+        the rounding spread over the frames rather than accumulated."""
+        ends = np.round(100.0 * np.arange(len(self.frames) + 1) * self.stride / self.fps)
+        return (10 * np.maximum(np.diff(ends), 2)).astype(int)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the animation: a ``.gif`` (Pillow), or a ``.mp4`` (H.264 through
+        ``imageio-ffmpeg``: ``pip install motionzoo[video]``). Written whole or not at all."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix not in VIDEO_FORMATS:
+            raise ValueError(f"animate_skeleton: {path}: expected a .gif or .mp4 file, found "
+                             f"{suffix or 'no extension'!r}")
+        if suffix == ".gif" and self.rate > _GIF_MAX_FPS + 1e-6:
+            raise ValueError(f"animate_skeleton: a GIF plays at most {_GIF_MAX_FPS:g} frames per "
+                             f"second; found {self.rate:.3g} (lower max_fps)")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path, suffix=suffix) as tmp:
+            (self._save_mp4 if suffix == ".mp4" else self._save_gif)(tmp)
+        return path
+
+    def _save_gif(self, tmp: Path) -> None:
+        from PIL import Image
+
+        first = self.render(self.frames[0])
+        sample = [first]
+        later = self.frames[self.frames >= self.seed_frames]
+        if later.size and later[0] != self.frames[0]:
+            sample.append(self.render(later[0]))          # the generated colour in the palette too
+        palette = Image.fromarray(np.concatenate(sample)).quantize(
+            255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        entries = np.array(palette.getpalette()[:3 * 255], dtype=int).reshape(-1, 3)
+        entries[np.abs(entries - 255).sum(1).argmin()] = 255      # the background stays white
+        lut = _PaletteLookup(entries)
+        images = []
+        for i, f in enumerate(self.frames):
+            image = Image.fromarray(lut(self.render(f) if i else first), mode="P")
+            image.putpalette(entries.astype(np.uint8).reshape(-1).tolist())
+            images.append(image)
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], loop=0,
+                       duration=self.durations_ms().tolist(), disposal=1, optimize=False)
+
+    def _save_mp4(self, tmp: Path) -> None:
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            raise ValueError("animate_skeleton: writing .mp4 needs imageio-ffmpeg: pip install "
+                             "'motionzoo[video]' (or write a .gif)") from None
+        first = self.render(self.frames[0])
+        h, w = first.shape[:2]
+        H, W = h + h % 2, w + w % 2                        # H.264 (yuv420p) needs even sizes
+        writer = imageio_ffmpeg.write_frames(str(tmp), (W, H), fps=self.rate, codec="libx264",
+                                             pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
+                                             macro_block_size=1, quality=7, ffmpeg_log_level="error")
+        writer.send(None)
+        frame = np.full((H, W, 3), 255, dtype=np.uint8)
+        try:
+            for i, f in enumerate(self.frames):
+                frame[:h, :w] = first if i == 0 else self.render(f)
+                writer.send(frame)
+        finally:
+            writer.close()
 
 
 def _animation_positions(positions: Any, parents: np.ndarray, path: Any, *, up: str,
@@ -349,154 +894,67 @@ def _animation_positions(positions: Any, parents: np.ndarray, path: Any, *, up: 
     return pos
 
 
-def _drawn_bones(pos: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(child joints drawn (K,), bone segments (F, K, 2, 3), positions of the joints drawn).
-
-    Links that change length are not bones (Bandai-Namco's static root -> Hips carries the
-    world translation): drawn, they would be a line to the world origin.
-    """
-    # (generous tolerance: generated bones wobble by a few percent, a translation link by metres)
-    rigid = metrics.rigid_links(pos, parents, rtol=0.5) if pos.shape[0] > 1 else parents >= 0
-    child = np.flatnonzero(rigid) if rigid.any() else np.flatnonzero(parents >= 0)
-    bones = np.stack([pos[:, child], pos[:, parents[child]]], axis=2)      # (F, K, 2, 3)
-    body = pos[:, np.unique(np.concatenate([child, parents[child]]))]      # joints drawn
-    return child, bones, body
-
-
-def _view_box(body: np.ndarray) -> dict[str, Any]:
-    """Axis limits: front and side views follow the character on the ground (``center`` per
-    frame, ``half_body``); the top view and 3-D show the whole path (``mid``, ``half``)."""
-    lo, hi = body.reshape(-1, 3).min(0), body.reshape(-1, 3).max(0)
-    reach = float((body.max(1) - body.min(1)).max())
-    return {"lo": lo, "hi": hi, "mid": (lo + hi) / 2,
-            "half": 0.55 * max(float((hi - lo).max()), 1e-9),
-            "half_body": 0.6 * max(reach, 1e-9),
-            "center": (body.max(1) + body.min(1)) / 2}                     # (F, 3) per frame
-
-
-def _animation_axes(fig: Any, views: Sequence[str], up: str, n_bones: int,
-                    box: Mapping[str, Any]) -> list[tuple]:
-    """One empty axes per view: ``(kind, axes, artist, the axes when it follows the body)``."""
-    lo, hi, mid, half, half_body = box["lo"], box["hi"], box["mid"], box["half"], box["half_body"]
-    artists = []
-    for i, view in enumerate(views):
-        if view == "3d":
-            ax = fig.add_subplot(1, len(views), i + 1, projection="3d")
-            # matplotlib's 3-D z is up: map the data's up axis there
-            order = [a for a in range(3) if a != _AXES[up]] + [_AXES[up]]
-            lines = [ax.plot([], [], [], color=SEED_COLOR, lw=2)[0] for _ in range(n_bones)]
-            for setter, a in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), order):
-                setter(mid[a] - half, mid[a] + half)
-            ax.set_box_aspect((1, 1, 1))
-            ax.set_xticks([]), ax.set_yticks([]), ax.set_zticks([])
-            artists.append(("3d", order, lines, None))
-        else:
-            h, v = _view_axes(view, up)
-            ax = fig.add_subplot(1, len(views), i + 1)
-            coll = LineCollection([], linewidths=2, colors=SEED_COLOR)
-            ax.add_collection(coll)
-            follow = view != "top"
-            if follow:
-                ax.set_ylim(mid[v] - max(half_body, (hi[v] - lo[v]) * 0.55),
-                            mid[v] + max(half_body, (hi[v] - lo[v]) * 0.55))
-            else:
-                ax.set_xlim(mid[h] - half, mid[h] + half)
-                ax.set_ylim(mid[v] - half, mid[v] + half)
-            if view == "top" and np.cross(np.eye(3)[h], np.eye(3)[v])[_AXES[up]] < 0:
-                ax.invert_yaxis()      # seen from above, not mirrored (y-up: z points down the screen)
-            ax.set_aspect("equal")
-            ax.set_xticks([]), ax.set_yticks([])
-            artists.append(("2d", (h, v), coll, ax if follow else None))
-        ax.set_title(view)
-    return artists
-
-
-def animate_skeleton(positions: np.ndarray, parents: Sequence[int], path: str | os.PathLike,
+def animate_skeleton(positions: np.ndarray, parents: Any, path: str | os.PathLike,
                      seed_frames: int = 0, fps: float = 30, views: Sequence[str] = ("front", "side", "top"),
-                     *, up: str = "y", max_frames: int = 200, size: float = 3.0, dpi: int = 72,
+                     *, offsets: Any = None, up: str = "y", max_fps: float = 30.0,
+                     max_frames: int | None = 2000, size: float = 3.0, dpi: int = 72,
                      title: str | None = None) -> Path:
-    """Animate a skeleton to a GIF: seed frames in blue, generated frames in green.
+    """Animate a skeleton to a GIF or MP4: seed frames in blue, generated frames in green.
 
-    Long sequences are subsampled to at most ``max_frames`` GIF frames (and to at most 50
-    frames per second, since GIF delays are whole hundredths); the animation still plays in
-    real time, each GIF frame lasting ``stride / fps`` seconds.
+    See :class:`SkeletonAnimation` for what the views show. The links drawn come from the
+    skeleton's rest offsets and the seed frames (:func:`drawn_links`), never from generated
+    frames: zero-length links (CMU) are drawn through, translation links (Bandai-Namco's
+    ``joint_Root`` -> ``Hips``) left out. Frames play at the motion's own rate up to
+    ``max_fps`` (30); beyond it every ``stride``-th frame is shown, each lasting
+    ``stride / fps`` seconds, and the figure says so.
 
     Args:
         positions: (F, J, 3) or (F, 3J) joint positions, the seed's frames first.
-        parents: (J,) parent index per joint (-1 for a root).
-        path: the GIF written.
+        parents: the :class:`motionzoo.bvh.Skeleton` (preferred), or (J,) parent indices (-1 for
+            a root; then rest lengths come from ``offsets`` or the seed frames).
+        path: the file written: ``.gif``, or ``.mp4`` with the ``[video]`` extra (imageio-ffmpeg).
         seed_frames: how many leading frames are seed (drawn blue); the rest are generated (green).
         fps: frame rate of ``positions``.
-        views: any of ``"front"``, ``"side"``, ``"top"`` (orthographic projections) and ``"3d"``,
-            drawn side by side.
+        views: any of ``"front"``, ``"side"``, ``"top"`` (orthographic projections) and ``"3d"``
+            (perspective), drawn side by side.
+        offsets: (J, 3) rest offsets, when ``parents`` are bare indices.
         up: the vertical axis of the data (``"y"`` for BVH).
-        max_frames: upper bound on the GIF's frame count.
+        max_fps: the highest frame rate shown (a GIF plays at most 50).
+        max_frames: upper bound on the frames shown (None: no bound).
         size: inches per view.
         dpi: resolution.
         title: figure title; the frame counter follows it.
 
     Returns:
-        The path written. The GIF has ``len(range(0, F, stride))`` frames.
+        The path written. It has ``len(range(0, F, stride))`` frames.
 
     Example:
-        >>> animate_skeleton(np.concatenate([seed, gen]), ds.parents, "walk.gif",
-        ...                  seed_frames=len(seed), fps=ds.fps)      # doctest: +SKIP
+        >>> animate_skeleton(np.concatenate([seed, gen]), skeleton, "walk.gif",
+        ...                  seed_frames=len(seed), fps=30)      # doctest: +SKIP
     """
-    from matplotlib.animation import FuncAnimation, PillowWriter
-
-    parents = np.asarray(parents, dtype=int)
-    pos = _animation_positions(positions, parents, path, up=up, views=views, fps=fps,
-                               max_frames=max_frames)
-    n = pos.shape[0]
-    seed_frames = int(np.clip(seed_frames, 0, n))
-    stride = max(math.ceil(n / max_frames), math.ceil(fps / _GIF_MAX_FPS), 1)
-    frames = np.arange(0, n, stride)
-    child, bones, body = _drawn_bones(pos, parents)
-    box = _view_box(body)
-    center, half_body = box["center"], box["half_body"]
-
-    fig = _figure(figsize=(size * len(views), size + 0.4), dpi=dpi)
-    artists = _animation_axes(fig, views, up, len(child), box)
-    label = fig.suptitle("")
-
-    def draw(f: int):
-        color = SEED_COLOR if f < seed_frames else GENERATED_COLOR
-        for kind, axes, art, follow in artists:
-            if kind == "2d":
-                art.set_segments(bones[f][:, :, list(axes)])
-                art.set_color(color)
-                if follow is not None:
-                    c = center[f, axes[0]]
-                    follow.set_xlim(c - half_body, c + half_body)
-            else:
-                for line, seg in zip(art, bones[f]):
-                    line.set_data_3d(*(seg[:, a] for a in axes))
-                    line.set_color(color)
-        state = "seed" if f < seed_frames else "generated"
-        label.set_text(f"{title + '  ' if title else ''}frame {f + 1}/{n} ({state})")
-        label.set_color(color)
-        return []
-
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False, cache_frame_data=False)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path, suffix=".gif") as tmp:  # PillowWriter picks the format by suffix
-        anim.save(tmp, writer=PillowWriter(fps=fps / stride))
-    return path
+    if path.suffix.lower() not in VIDEO_FORMATS:
+        raise ValueError(f"animate_skeleton: {path}: expected a .gif or .mp4 file, found "
+                         f"{path.suffix.lower() or 'no extension'!r}")
+    anim = SkeletonAnimation(positions, parents, seed_frames, fps, views, offsets=offsets, up=up,
+                             max_fps=min(max_fps, _GIF_MAX_FPS) if path.suffix.lower() == ".gif" else max_fps,
+                             max_frames=max_frames, size=size, dpi=dpi, title=title, path=path)
+    return anim.save(path)
 
 
-def plot_pose_strip(rows: Mapping[str, tuple[np.ndarray, Sequence[int], int]],
+def plot_pose_strip(rows: Mapping[str, tuple[np.ndarray, Any, int]],
                     path: str | os.PathLike | None = None, *, columns: int = 6, up: str = "y",
                     view: str = "front", fps: float | None = None) -> Figure:
     """Poses of several generations side by side: one row per motion, ``columns`` frames each.
 
     The first column is the last seed frame (blue), the others are spread evenly over the
     generated frames (green), so a frozen, drifting or collapsing generation shows at a glance.
-    Each cell follows the character; links that change length (a static root joined to the
-    moving hips) are not drawn, as in :func:`animate_skeleton`.
+    Each cell follows the character over a ground line estimated from the feet. The links come
+    from the skeleton and the seed frames (:func:`drawn_links`), as in :func:`animate_skeleton`.
 
     Args:
-        rows: ``name -> (positions (F, J, 3) or (F, 3J), parents (J,), seed_frames)``.
+        rows: ``name -> (positions (F, J, 3) or (F, 3J), skeleton or parents (J,), seed_frames)``;
+            a :class:`motionzoo.bvh.Skeleton` (preferred) gives the rest offsets.
         path: PNG to write (optional).
         columns: frames shown per row (>= 2).
         up: the vertical axis of the data.
@@ -511,23 +969,28 @@ def plot_pose_strip(rows: Mapping[str, tuple[np.ndarray, Sequence[int], int]],
                          f"{len(rows)} row(s) and columns={columns}")
     h, v = _view_axes(view, up)
     fig = _figure(figsize=(1.6 * columns, 2.2 * len(rows)))
-    for r, (name, (positions, parents, seed_frames)) in enumerate(rows.items()):
-        parents = np.asarray(parents, dtype=int)
+    for r, (name, (positions, skeleton, seed_frames)) in enumerate(rows.items()):
+        parents, offsets, moving = _skeleton_parts(skeleton, where="plot_pose_strip")
         pos = np.asarray(positions, dtype=float).reshape(len(positions), parents.size, 3)
         n, seed_frames = pos.shape[0], int(np.clip(seed_frames, 1, pos.shape[0]))
         if not np.isfinite(pos).all():
             raise ValueError(f"plot_pose_strip: row {name!r} contains NaN or infinity")
         shown = np.unique(np.r_[seed_frames - 1, np.linspace(seed_frames, n - 1, columns - 1).round()]
                           .astype(int).clip(0, n - 1))
-        rigid = metrics.rigid_links(pos, parents, rtol=0.5) if n > 1 else parents >= 0
-        child = np.flatnonzero(rigid) if rigid.any() else np.flatnonzero(parents >= 0)
-        body = pos[:, np.unique(np.concatenate([child, parents[child]]))]
-        lo, hi = body[..., v].min(), body[..., v].max()
+        if seed_frames >= 2:
+            child, drawn_to = _links(parents, offsets, moving, pos[:seed_frames],
+                                     rtol=0.02 if moving is not None else 0.5)
+        else:
+            child, drawn_to = _links(parents, offsets, moving, pos, rtol=0.5)
+        body = pos[:, np.unique(np.concatenate([child, drawn_to]))]
+        ground = ground_height(body[:seed_frames], up)
+        lo, hi = min(body[..., v].min(), ground), body[..., v].max()
         half = 0.6 * max(float((body.max(1) - body.min(1)).max()), 1e-9)
         for c, f in enumerate(shown):
             ax = fig.add_subplot(len(rows), columns, r * columns + c + 1)
-            segments = np.stack([pos[f, child], pos[f, parents[child]]], axis=1)[:, :, [h, v]]
+            segments = np.stack([pos[f, child], pos[f, drawn_to]], axis=1)[:, :, [h, v]]
             color = SEED_COLOR if f < seed_frames else GENERATED_COLOR
+            ax.axhline(ground, color="0.6", lw=0.8)
             ax.add_collection(LineCollection(segments, linewidths=1.6, colors=color))
             mid = (body[f, :, h].max() + body[f, :, h].min()) / 2
             ax.set_xlim(mid - half, mid + half)

@@ -46,8 +46,8 @@ def test_gif_is_written(tmp_path):
 
 
 @pytest.mark.parametrize("name, skeleton, message", [
-    ("g.txt", True, r"g.txt: expected a .bvh, .gif or .npz file, found '.txt'"),
-    ("g", True, r"expected a .bvh, .gif or .npz file, found 'no extension'"),
+    ("g.txt", True, r"g.txt: expected a .bvh, .gif, .mp4 or .npz file, found '.txt'"),
+    ("g", True, r"expected a .bvh, .gif, .mp4 or .npz file, found 'no extension'"),
     ("g.bvh", False, r"no skeleton \(trained on arrays\); write .npz or .gif instead"),
     ("g.gif", False, r"no skeleton; write .npz instead"),
 ])

@@ -5,6 +5,8 @@ import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
+import motionzoo
+from conftest import REAL_FAMILIES
 from motionzoo import plots
 from motionzoo.evaluation import GROUND_TRUTH, EvaluationReport
 
@@ -187,3 +189,196 @@ def test_save_figures_writes_the_paper_figures_and_retention(tmp_path):
     for path in paths.values():
         assert Image.open(path).format == "PNG"
     assert report.retention_per_block["scale"].shape == (2,)
+
+
+# --- the skeleton animation: links from the skeleton, ground, rate, views, video (issue 18) ------
+def _rest_lengths(skeleton):
+    rest = np.linalg.norm(skeleton.offsets, axis=1)
+    rest[skeleton.parents < 0] = 0
+    return rest
+
+
+def _connected(child, drawn_to):
+    """The drawn links form one tree (every drawn joint reaches the same top joint)."""
+    up = dict(zip(child.tolist(), drawn_to.tolist()))
+    tops = set()
+    for j in set(up) | set(up.values()):
+        while j in up:
+            j = up[j]
+        tops.add(j)
+    return len(tops) == 1
+
+
+@pytest.mark.parametrize("rel, translation", REAL_FAMILIES)
+def test_seed_frames_draw_every_link_with_a_rest_length_on_every_family(bvh_dir, rel, translation):
+    """Before: links were chosen by rigid_links over seed + generated frames, so CMU's
+    zero-length links (a few mm long in generated frames) took 20 of its 30 links with them."""
+    motion = motionzoo.read_bvh(bvh_dir / rel)
+    sk, pos = motion.skeleton, motion.positions()
+    seed = min(60, len(pos))
+    # "generated" frames: the real ones with every link wobbling, zero-length ones a few mm long
+    rng = np.random.default_rng(0)
+    generated = pos[seed:seed + 40] + rng.normal(0, 0.004 * np.ptp(pos[..., 1]), pos[seed:seed + 40].shape)
+    whole = np.concatenate([pos[:seed], generated])
+    anim = plots.SkeletonAnimation(whole, sk, seed_frames=seed, fps=motion.fps)
+    rest = _rest_lengths(sk)
+    expected = {sk.names[j] for j in np.flatnonzero(rest > 0)} - set(translation)
+    assert {sk.names[j] for j in anim.child} == expected
+    if rel.startswith("cmu"):
+        assert len(anim.child) == 20 and sk.parents.size == 31       # 10 zero-length links drawn through
+    assert _connected(anim.child, anim.drawn_to)
+    # a link drawn through a zero-length joint is as long as the child's rest offset
+    lengths = np.linalg.norm(pos[:seed, anim.child] - pos[:seed, anim.drawn_to], axis=-1)
+    np.testing.assert_allclose(lengths, np.broadcast_to(rest[anim.child], lengths.shape), rtol=1e-4)
+    # what the front view draws is those links
+    assert len(anim._views[0]["bones"].get_segments()) == 0      # nothing before the first draw
+    anim.draw(seed + 5)
+    assert len(anim._views[0]["bones"].get_segments()) == len(expected)
+    assert plots.drawn_links(sk, pos[:seed])[0].tolist() == anim.child.tolist()
+
+
+def test_zero_length_links_are_drawn_through_to_the_nearest_ancestor_with_length():
+    names_parents = [-1, 0, 1, 2, 3, 1, 0]          # hips, collar (0), lowerneck (0), head, arm, leg
+    offsets = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 10, 0], [10, 0, 0], [-5, 0, 0], [0, -40, 0]])
+    child, drawn_to = plots.drawn_links(names_parents, offsets=offsets)
+    assert child.tolist() == [3, 4, 5, 6]
+    assert drawn_to.tolist() == [0, 3, 0, 0]        # 3 and 5 skip the zero-length 2 and 1
+    with pytest.raises(ValueError, match=r"offsets: expected \(7, 3\)"):
+        plots.drawn_links(names_parents, offsets=offsets[:3])
+    with pytest.raises(ValueError, match="rest offsets .* or seed frames"):
+        plots.drawn_links(names_parents)
+
+
+def test_demo_figure_keeps_its_feet_when_generated_legs_wobble():
+    """The demo's synthetic figure had detached feet: its foot and toe links, stretched in the
+    generated frames, failed rigid_links over all frames and were dropped. The synthetic data
+    is not the cause (its bones are exact); the drawing was."""
+    from motionzoo.bvh import Motion
+    from motionzoo.data.synthetic import synthetic_channels, synthetic_skeleton
+
+    sk = synthetic_skeleton()
+    motion = Motion(sk, synthetic_channels("walk", 80, 30.0, np.random.default_rng(0)), frame_time=1 / 30)
+    pos = motion.positions()
+    length = np.linalg.norm(pos[:, 1:] - pos[:, sk.parents[1:]], axis=-1)
+    assert np.ptp(length, axis=0).max() < 1e-9                        # the data's bones are exact
+    gen = pos[40:].copy()
+    feet = [sk.names.index(n) for n in ("LeftFoot", "RightFoot", "LeftToe_End", "RightToe_End")]
+    gen[::2, feet] += [0, 0, 15.0]                                      # generated feet pulled away
+    whole = np.concatenate([pos[:40], gen])
+    anim = plots.SkeletonAnimation(whole, sk, seed_frames=40, fps=30)
+    assert len(anim.child) == 63 and _connected(anim.child, anim.drawn_to)
+    drawn = dict(zip(anim.child.tolist(), anim.drawn_to.tolist()))
+    for name, parent in (("LeftFoot", "LeftLegRoll"), ("LeftToeBase", "LeftFoot"),
+                         ("RightToe_End", "RightToeBase")):
+        assert drawn[sk.names.index(name)] == sk.names.index(parent)
+
+
+@pytest.mark.parametrize("rel", ["bandai_namco_dataset1/dataset-1_walk_normal_001.bvh",
+                                 "cmu_fairmotion/01_01.bvh"])
+def test_ground_plane_lies_at_the_lowest_foot(bvh_dir, rel):
+    motion = motionzoo.read_bvh(bvh_dir / rel)
+    sk, pos = motion.skeleton, motion.positions()
+    cm = 1.0 if rel.startswith("bandai") else 2.54 / 0.45     # CMU: inches / 0.45 (its scale)
+    foot = [j for j, n in enumerate(sk.names) if "toe" in n.lower() or "foot" in n.lower()]
+    lowest = pos[:, foot, 1].min()
+    anim = plots.SkeletonAnimation(pos[:300], sk, seed_frames=120, fps=motion.fps)
+    assert abs(anim.ground - lowest) * cm < 3.0                  # within 3 cm of the lowest foot
+    assert anim.ground == pytest.approx(plots.ground_height(pos[:120, anim.child], "y"))
+    side = anim._views[1]["ax"]
+    assert any(np.allclose(line.get_ydata(), anim.ground) for line in side.lines)   # the ground line
+    assert plots.ground_height(pos[:, :, [0, 2, 1]], "z") == pytest.approx(plots.ground_height(pos))
+    with pytest.raises(ValueError, match="up: expected 'x', 'y' or 'z'"):
+        plots.ground_height(pos, "w")
+
+
+def test_views_follow_the_character_and_show_its_path():
+    pos = walking_chain(200) * 100                    # 200 frames walking 40 cm per 10 frames
+    pos[..., 0] += np.arange(200)[:, None] * 4.0
+    anim = plots.SkeletonAnimation(pos, PARENTS, seed_frames=50, fps=30)
+    front, side, top = (v["ax"] for v in anim._views)
+    path = pos[:, 0] @ anim.facing
+    for f in (10, 150):
+        anim.draw(f)
+        for ax in (front, top):
+            lo, hi = ax.get_xlim()
+            assert hi - lo < 2.5 * anim.height                   # at the character's scale
+            assert lo < path[f, 0] < hi                          # the character is in view
+        seed_path, gen_path = anim._views[2]["paths"]
+        assert len(seed_path.get_xdata()) == min(f + 1, 50)      # the travelled path, seed part
+        assert len(gen_path.get_xdata()) == (0 if f < 50 else f + 1 - 49)
+    whole_path = top.lines[0]                                   # the whole path, dotted
+    np.testing.assert_allclose(whole_path.get_xdata(), path[:, 0])
+    assert np.ptp(path[:, 0]) > 3 * (top.get_xlim()[1] - top.get_xlim()[0])  # not a whole-path box
+
+
+@pytest.mark.parametrize("fps, n, stride, shown, total_ms, nth", [
+    (120.0, 240, 4, 60, 2000, "4th"), (30.00003, 90, 1, 90, 3000, ""), (60.0, 50, 2, 25, 830, "2nd")])
+def test_gif_plays_at_the_real_rate_up_to_30_fps(tmp_path, fps, n, stride, shown, total_ms, nth):
+    """Before: a 1000-frame take was cut to at most 200 frames (177 at 5 fps)."""
+    anim = plots.SkeletonAnimation(walking_chain(n), PARENTS, seed_frames=10, fps=fps)
+    assert anim.stride == stride and len(anim.frames) == shown
+    note = anim.note.get_text()
+    if stride > 1:
+        assert f"{fps:g} fps motion: every {nth} frame shown ({fps / stride:g} fps)" in note
+    else:
+        assert "every frame shown" in note and "th frame" not in note
+    out = plots.animate_skeleton(walking_chain(n), PARENTS, tmp_path / "r.gif", seed_frames=10, fps=fps)
+    with Image.open(out) as im:
+        durations = []
+        for i in range(im.n_frames):
+            im.seek(i)
+            durations.append(im.info["duration"])
+    assert len(durations) == shown and abs(sum(durations) - total_ms) <= 10
+    assert max(durations) - min(durations) <= 10                   # spread evenly, never accumulated
+
+
+def test_a_1000_frame_take_is_not_cut():
+    anim = plots.SkeletonAnimation(walking_chain(1000), PARENTS, seed_frames=100, fps=30)
+    assert len(anim.frames) == 1000 and anim.rate == 30 and "every frame" in anim.note.get_text()
+    capped = plots.SkeletonAnimation(walking_chain(1000), PARENTS, seed_frames=100, fps=30, max_frames=300)
+    assert capped.stride == 4 and "every 4th frame shown (7.5 fps)" in capped.note.get_text()
+
+
+def test_mp4_is_written_when_imageio_ffmpeg_is_installed(tmp_path):
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    out = plots.animate_skeleton(walking_chain(90), PARENTS, tmp_path / "v.mp4", seed_frames=10, fps=60)
+    assert out.read_bytes()[4:8] == b"ftyp"
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert frames == 45 and seconds == pytest.approx(1.5, abs=0.05)
+    assert not list(tmp_path.glob(".*"))
+
+
+def test_mp4_without_imageio_ffmpeg_says_what_to_install(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
+    with pytest.raises(ValueError, match=r"needs imageio-ffmpeg: pip install 'motionzoo\[video\]'"):
+        plots.animate_skeleton(walking_chain(5), PARENTS, tmp_path / "v.mp4")
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(ValueError, match=r"expected a .gif or .mp4 file, found '.avi'"):
+        plots.animate_skeleton(walking_chain(5), PARENTS, tmp_path / "v.avi")
+
+
+def test_3d_view_is_a_perspective_view(tmp_path):
+    anim = plots.SkeletonAnimation(walking_chain(20), PARENTS, seed_frames=5, fps=30, views=("3d",))
+    ax = anim._views[0]["ax"]
+    assert ax.name == "3d" and np.isfinite(ax._focal_length)      # perspective (ortho: infinite)
+    frame = anim.render(3)
+    assert _count(frame, BLUE) > 10 and _count(anim.render(10), GREEN) > 10
+
+
+@pytest.mark.slow
+def test_cli_generate_view_3d_writes_a_gif_and_a_bad_view_names_the_choices(tmp_path, capsys):
+    from motionzoo.cli import main
+
+    out = tmp_path / "x.gif"
+    assert main(["generate", "--preset", "lstm3_long_small", "--frames", "5", "--out", str(out),
+                 "--view", "3d"]) == 0
+    frames, _ = _gif_frames(out)
+    assert len(frames) == 65 and _count(frames[0], BLUE) > 10
+    with pytest.raises(SystemExit) as exit_info:
+        main(["generate", "--preset", "lstm3_long_small", "--out", str(tmp_path / "y.gif"),
+              "--view", "front,back"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --view: expected one or more of front, side, top, 3d" in err and "'front,back'" in err
