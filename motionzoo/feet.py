@@ -547,33 +547,37 @@ def _lock_targets(p: np.ndarray, c: np.ndarray, blend: int, keep: int, horiz: li
     """Where each ankle should be: (N, F, 3) targets and (N, F) weights of the lock.
 
     p: (N, F, 3) ankle positions; c: (N, F) contact. Inside a contact run the horizontal
-    position is held at the run's first frame (or at frame keep-1 for a run that started in the
-    kept frames); over ``blend`` frames before and after a run the hold fades in and out.
+    position is held at the run's mean (at frame keep-1 for a run that started in the kept
+    frames); over ``blend`` frames before and after a run the hold fades in and out.
     """
     n, f = c.shape
     t = np.broadcast_to(np.arange(f), (n, f))
     prev = np.concatenate([np.zeros((n, 1), bool), c[:, :-1]], axis=1)
     start = np.maximum.accumulate(np.where(c & ~prev, t, -1), axis=1)            # run start (in a run)
+    end = np.minimum.accumulate(np.where(~c, t, f)[:, ::-1], axis=1)[:, ::-1]    # first free frame >= t
     last = np.maximum.accumulate(np.where(c, t, -1), axis=1)                     # last contact <= t
     nxt = np.minimum.accumulate(np.where(c, t, f)[:, ::-1], axis=1)[:, ::-1]     # next contact >= t
-    lo = max(keep - 1, 0)
+    total = np.concatenate([np.zeros((n, 1, 3)), np.cumsum(p, axis=1)], axis=1)  # sums of p[:k]
+    s0, s1 = np.clip(start, 0, f - 1), np.clip(end, 1, f)
+    run_sum = (np.take_along_axis(total, s1[..., None], axis=1)
+               - np.take_along_axis(total, s0[..., None], axis=1))
+    run_mean = run_sum / np.maximum(s1 - s0, 1)[..., None]                       # mean over t's run
+    if keep > 0:                                             # a run from the kept frames stays put
+        run_mean = np.where((start < keep)[..., None], p[:, keep - 1:keep], run_mean)
 
     def anchor(idx):
-        i = np.maximum(np.clip(idx, 0, f - 1), lo)
-        return np.take_along_axis(p, i[..., None], axis=1)
+        return np.take_along_axis(run_mean, np.clip(idx, 0, f - 1)[..., None], axis=1)
 
-    a_in = anchor(start)
-    a_after = anchor(np.take_along_axis(start, np.clip(last, 0, f - 1), axis=1))
-    a_before = anchor(nxt)                                   # the next run starts at nxt
+    a_in, a_after, a_before = run_mean, anchor(last), anchor(nxt)
     w_after = np.where(last >= 0, np.clip(1.0 - (t - last) / (blend + 1.0), 0, 1), 0.0)
     w_before = np.where(nxt < f, np.clip(1.0 - (nxt - t) / (blend + 1.0), 0, 1), 0.0)
     w_after, w_before = _smooth(w_after), _smooth(w_before)
-    total = w_after + w_before
-    over = np.maximum(total, 1.0)
+    both = w_after + w_before
+    over = np.maximum(both, 1.0)
     w_after, w_before = w_after / over, w_before / over
     target = p + w_after[..., None] * (a_after - p) + w_before[..., None] * (a_before - p)
     target = np.where(c[..., None], a_in, target)
-    weight = np.where(c, 1.0, np.minimum(total, 1.0))
+    weight = np.where(c, 1.0, np.minimum(both, 1.0))
     weight[:, :keep] = 0.0
     vertical = [a for a in range(3) if a not in horiz]
     target[..., vertical] = p[..., vertical]                 # the hold is horizontal only
@@ -585,10 +589,19 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     plane of the original knee. Arrays (..., 3). Returns (knee', ankle')."""
     l1 = np.linalg.norm(knee - hip, axis=-1, keepdims=True)
     l2 = np.linalg.norm(ankle - knee, axis=-1, keepdims=True)
+    # out of reach: go from the ankle towards the target only as far as the leg reaches (so the
+    # foot is not lifted off the ground)
+    span = target - ankle
+    far = l1 + l2
+    a2 = (span * span).sum(-1, keepdims=True)
+    b2 = ((ankle - hip) * span).sum(-1, keepdims=True)
+    c2 = ((ankle - hip) ** 2).sum(-1, keepdims=True) - far * far       # <= 0: the pose reaches the ankle
+    root = (-b2 + np.sqrt(np.maximum(b2 * b2 - a2 * c2, 0.0))) / np.maximum(a2, 1e-300)
+    target = np.where(a2 > 0, ankle + np.clip(root, 0.0, 1.0) * span, ankle)
     d = target - hip
     dist = np.linalg.norm(d, axis=-1, keepdims=True)
     u = d / np.maximum(dist, 1e-12)
-    reach = np.clip(dist, np.abs(l1 - l2), l1 + l2)            # unreachable: as close as the leg allows
+    reach = np.clip(dist, np.abs(l1 - l2), far)                # still out: as close as the leg allows
     new_ankle = hip + u * reach
     x = (l1 * l1 - l2 * l2 + reach * reach) / (2 * np.maximum(reach, 1e-12))
     r = np.sqrt(np.maximum(l1 * l1 - x * x, 0.0))
@@ -651,16 +664,17 @@ def fix_feet(positions: ArrayLike, parents: ArrayLike, joint_names: Sequence[str
     """Lock planted feet: hold each ankle in place while it is in contact, with two-bone leg IK.
 
     For each leg (the top foot joint of :func:`find_feet`, its knee and hip): while the ankle is
-    in contact (:func:`detect_contacts`) its horizontal position is held where the contact run
-    began (its height is kept as it is), fading in over ``blend`` frames before the run and out
-    over ``blend`` frames after it so that nothing pops. The knee is solved by two-bone IK: hip
-    fixed, bone lengths hip-knee and knee-ankle exactly those of the frame, the knee in the plane
-    of its original direction. Everything below the ankle (toes) moves with the ankle; then each
-    toe in contact is held the same way by turning the ankle-toe bone about the ankle (its length
-    kept; what hangs below the toe moves with it), never lower than it was and no higher than
-    half way to its contact height threshold, so that it stays on the ground. Every other joint
-    is untouched, so every bone keeps its length (IJV is unchanged). A target out of the leg's
-    reach gets as close as the leg allows. Vectorised over samples and frames.
+    in contact (:func:`detect_contacts`) its horizontal position is held at its mean over the
+    contact run (its height is kept as it is), fading in over ``blend`` frames before the run and
+    out over ``blend`` frames after it so that nothing pops; where the held place is out of the
+    leg's reach the ankle goes towards it only as far as the leg reaches (it is not lifted). The
+    knee is solved by two-bone IK: hip fixed, bone lengths hip-knee and knee-ankle exactly those
+    of the frame, the knee in the plane of its original direction. Everything below the ankle
+    (toes) moves with the ankle; then each toe in contact is held the same way by turning the
+    ankle-toe bone about the ankle (its length kept; what hangs below the toe moves with it),
+    never lower than it was and no higher than half way to its contact height threshold, so
+    that it stays on the ground. Every other joint is untouched, so every bone keeps its length
+    (IJV is unchanged). Vectorised over samples and frames.
 
     Args:
         positions: (F, J, 3), (N, F, J, 3), (F, 3J) or (N, F, 3J), F >= 2.

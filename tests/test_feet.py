@@ -187,13 +187,13 @@ def test_fix_feet_holds_standing_feet_and_keeps_every_bone():
     sliding, stance = walk(slide=0.5)
     real, _ = walk()
     fixed = fix_feet(sliding, PARENTS, NAMES, fps=FPS, reference=real)
-    # every ankle holds the horizontal position where its stance began, height as it was
+    # every ankle holds one horizontal position (its mean) over each stance, height as it was
     for side, ankle in (("Left", 3), ("Right", 7)):
         s = stance[side]
         edges = np.flatnonzero(np.diff(np.r_[0, s.astype(int), 0]))     # run starts and ends
         assert len(edges) >= 10
         for a, e in zip(edges[::2], edges[1::2]):
-            held = np.repeat(sliding[a:a + 1, ankle][:, [0, 2]], e - a, axis=0)
+            held = np.repeat(sliding[a:e, ankle][:, [0, 2]].mean(axis=0, keepdims=True), e - a, axis=0)
             np.testing.assert_allclose(fixed[a:e, ankle][:, [0, 2]], held, atol=1e-9)
     np.testing.assert_allclose(fixed[..., [3, 7], 1], sliding[..., [3, 7], 1], atol=1e-9)
     assert foot_skate(fixed, PARENTS, NAMES, fps=FPS, reference=real) < 0.1 * foot_skate(
