@@ -18,7 +18,12 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-__all__ = ["check_config_values"]
+__all__ = ["ConfigError", "check_config_values"]
+
+
+class ConfigError(ValueError):
+    """A zoo config or an override is invalid; the message names the source and the field."""
+
 
 # optimizer hyperparameters that must be finite and > 0, or in [0, 1)
 _POSITIVE = ("learning_rate", "epsilon", "clipnorm", "global_clipnorm", "clipvalue", "weight_decay")
@@ -26,8 +31,6 @@ _UNIT_INTERVAL = ("beta_1", "beta_2", "rho", "momentum", "ema_momentum")
 
 
 def _error(where: str, field: str, expected: str, found: Any) -> Exception:
-    from motionzoo.models.registry import ConfigError
-
     return ConfigError(f"{where}: {field}: expected {expected}, found {found!r}")
 
 

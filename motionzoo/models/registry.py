@@ -51,7 +51,8 @@ from typing import Any, Callable, Mapping
 import keras
 import yaml
 
-from motionzoo.models.config_values import check_config_values
+# ConfigError lives with the value checks (the lower layer) and is re-exported from here
+from motionzoo.models.config_values import ConfigError, check_config_values
 
 
 def _zoo_config_dir():
@@ -76,10 +77,6 @@ _TRAINING_FIELDS = ("scheme", "ground_truth_frames", "condition_frames", "teache
                     "teacher_forcing_end", "decay_epochs", "input_noise", "noise_ramp_epochs",
                     "monitor")
 _GENERATION_FIELDS = ("constrain_bones",)
-
-
-class ConfigError(ValueError):
-    """A zoo config or an override is invalid; the message names the source and the field."""
 
 
 #: Fields a written config may have besides TOP_LEVEL_FIELDS: ``base`` (merged away on reading).
