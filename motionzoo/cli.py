@@ -326,8 +326,8 @@ def _train(args: argparse.Namespace) -> int:
 def _kept_summary(metrics: dict) -> list[str]:
     """The epoch kept in model.keras and the last epoch (last.keras), 1-based, with figures."""
     def figures(values: dict) -> str:
-        return ", ".join(f"{k}={v:.4g}" for k, v in values.items()
-                         if isinstance(v, float) and k.startswith("val_"))
+        items = sorted(values.items(), key=lambda kv: kv[0] != "val_loss")   # val_loss first
+        return ", ".join(f"{k}={v:.4g}" for k, v in items if isinstance(v, float) and k.startswith("val_"))
 
     kept, last = metrics.get("kept_epoch"), metrics.get("last_epoch")
     if kept is None or not isinstance(last, dict):   # a metrics.json from before kept epochs

@@ -325,7 +325,8 @@ class EvaluationReport:
         settings: n_frames, truth_frames, n_seeds, mode, cm_per_unit, cm_known, fps, fps_known,
             horizons_ms, retention_block, reference_step (cm per frame), bones, rigid_links,
             non_rigid_links, energy_threshold, feet (the foot joints' names, None without foot
-            columns), up.
+            columns), up; ``overlap``: lines naming models scored on frames they trained on
+            (``motionzoo evaluate --allow-overlap``), printed under the Markdown table.
         retention_per_block: name -> (n_blocks,) retention of each block of generated frames (Fig. 4).
         position_error: name -> {ms: cm} mean joint position error at each horizon (NaN where
             the truth is shorter).
@@ -393,6 +394,8 @@ class EvaluationReport:
         text = "\n".join(lines) + "\n"
         for name, frame in (self.settings.get("diverged") or {}).items():
             text += f"\n{name}: diverged (NaN or infinite output) at generated frame {frame}\n"
+        for line in self.settings.get("overlap") or []:   # evaluate --allow-overlap
+            text += f"\nwarning: not held out: {line}\n"
         return text
 
     def to_csv(self, path: str | os.PathLike | None = None) -> str:

@@ -384,3 +384,119 @@ def test_overwrite_swaps_the_new_run_in_and_keeps_other_files(run_copy, syntheti
     assert _staging_left(run_copy) == [] and not (run_copy / ".lock").exists()
     _, _, test = run_splits(load_run(run_copy))
     assert test.n_windows > 0
+
+
+# ------------------------------------------------------------------ 11: issue 18 s.4, own data
+def test_the_split_is_recorded_and_info_prints_it(base_run, capsys):
+    run = load_run(base_run)
+    record = json.loads((base_run / "splits.json").read_text())
+    train, val, test = run_splits(run)
+    for part, seq in (("train", train), ("val", val), ("test", test)):
+        assert record[part]["windows"] == seq.n_windows and record[part]["batches"] == len(seq)
+        f, s = seq.index   # every window lies inside one of its file's recorded frame ranges
+        ranges = {e["file"]: e["frames"] for e in record[part]["files"]}
+        for fi, st in zip(f, s):
+            assert any(a <= st and st + 31 <= b for a, b in ranges[seq.files[fi]])
+    assert (record["by"], record["seed"], record["window"], record["step"]) == ("window", 0, 30, 15)
+    assert all(len(e["digest"]) == 64 for e in record["train"]["files"])
+    assert main(["info", str(base_run)]) == 0   # before: "unknown model" for a run directory
+    out = capsys.readouterr().out
+    assert f"train: {train.n_windows} windows, {len(train)} batches, " in out
+    assert f"test: {test.n_windows} windows" in out and "frames " in out
+    tests = "\n".join(line for line in out.split("test:")[1].splitlines()[1:])
+    for entry in record["test"]["files"]:
+        assert Path(entry["file"]).name in tests
+
+
+def test_summary_metrics_and_state_describe_the_kept_epoch_and_the_last(run_copy, capsys):
+    # make epoch 1 (0-based 0) the unbeatable best; the resume then stops after epoch 4
+    rows = list(csv.DictReader(open(run_copy / "history.csv")))
+    rows[0]["val_loss"] = "1e-09"
+    with open(run_copy / "history.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    state = json.loads((run_copy / "state.json").read_text())
+    state.update(best=1e-9, best_epoch=0, wait=2)
+    (run_copy / "state.json").write_text(json.dumps(state))
+    assert main(["train", "lstm1_small", "--out", str(run_copy), "--resume", "--epochs", "20",
+                 "--patience", "3", "--verbose", "0"]) == 0
+    out = capsys.readouterr().out
+    last_row = list(csv.DictReader(open(run_copy / "history.csv")))[-1]
+    metrics = json.loads((run_copy / "metrics.json").read_text())
+    assert (metrics["kept_epoch"], metrics["val_loss"], metrics["epochs"]) == (1, 1e-9, 4)
+    assert metrics["last_epoch"]["epoch"] == 4
+    assert metrics["last_epoch"]["val_loss"] == pytest.approx(float(last_row["val_loss"]))
+    state = json.loads((run_copy / "state.json").read_text())
+    assert (state["kept_epoch"], state["last_epoch"], state["best_epoch"]) == (1, 4, 0)
+    assert state["files"]["model.keras"].startswith("epoch 1 ")
+    assert state["files"]["last.keras"].startswith("epoch 4 ")
+    assert "model.keras: epoch 1 (lowest val_loss): val_loss=1e-09" in out
+    assert f"last.keras: epoch 4 (the last): val_loss={float(last_row['val_loss']):.4g}" in out
+
+
+def test_small_data_warn_naming_the_split_and_what_the_recipe_needs(tmp_path, synthetic_paths):
+    with pytest.warns(UserWarning) as caught:
+        train_run("lstm1_small", tmp_path / "run", data=synthetic_paths[:3], epochs=1,
+                  overrides=TINY, quality_seeds=0, verbose=0)
+    lines = [str(w.message) for w in caught]
+    # 3 files of 400 frames make 75 windows of 30 (step 15); 10 % each held out
+    assert "the data are too small to train lstm1_small on: 3 files make 71 windows of 30 frames " \
+           "(step 15), 55 for training: 2 batches of 32 per epoch; the recipe needs at least 4 " \
+           "batches (128 training windows)" in "\n".join(lines)
+    assert any(line.startswith("the validation split comes from one file (synthetic_")
+               for line in lines)
+    assert any(line.startswith("the test split has 1 batch (8 windows, batch_size 32) from 1 "
+                               "file, fewer than 4") for line in lines)
+
+
+def test_the_default_file_split_of_five_takes_trains(bvh_dir):
+    from motionzoo.models.registry import resolve_config
+
+    takes = sorted((bvh_dir / "bandai_namco_dataset1").glob("*.bvh"))
+    # before: five takes split by file failed ("leaves none for training")
+    train, val, test = training.make_splits(resolve_config("lstm3_long_small"),
+                                            [str(p) for p in takes[40:45]], by="file", verbose=0)
+    n = train.n_windows + val.n_windows + test.n_windows
+    assert 2 * train.n_windows >= n and val.n_windows and test.n_windows
+    assert len({*train.index[0].tolist()} & {*test.index[0].tolist()}) == 0
+    # two takes long enough for lstm3_small's 200-frame window: say what to pass
+    with pytest.raises(RunError, match=r"a split by file needs 3 files long enough for a window "
+                                       r"\(201 frames.*2 are: split by window"):
+        training.make_splits(resolve_config("lstm3_small"), [str(p) for p in takes[40:45]],
+                             by="file", verbose=0)
+
+
+@pytest.mark.slow
+def test_evaluate_refuses_a_run_trained_on_another_runs_test_files(base_run, synthetic_paths,
+                                                                  tmp_path, capsys):
+    other = tmp_path / "seed2"   # seed 2 trains on the take whose end is base_run's test split
+    train_run("lstm1_small", other, data=synthetic_paths, epochs=1, overrides=TINY, seed=2,
+              quality_seeds=0, verbose=0)
+    args = ["evaluate", str(base_run), str(other), "--out", str(tmp_path / "eval"), "--n-frames",
+            "3", "--n-seeds", "2"]
+    assert main(args) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    test_file = json.loads((base_run / "splits.json").read_text())["test"]["files"][0]["file"]
+    assert len(err) == 1 and f"{other} trained on 1 of the 1 file of the test split of " \
+                             f"{base_run} ({Path(test_file).name} frames " in err[0]
+    assert "--allow-overlap" in err[0] and not (tmp_path / "eval" / "table.md").exists()
+    assert main([*args, "--allow-overlap"]) == 0
+    assert "warning: " in capsys.readouterr().err
+    table = (tmp_path / "eval" / "table.md").read_text()
+    assert f"warning: not held out: {other} trained on 1 of the 1 file" in table
+    saved = json.loads((tmp_path / "eval" / "table.json").read_text())
+    assert saved["settings"]["overlap"][0].startswith(f"{other} trained on")
+    # its own test split: no refusal
+    assert main(["evaluate", str(base_run), "--out", str(tmp_path / "own"), "--n-frames", "3",
+                 "--n-seeds", "2"]) == 0
+
+
+def test_evaluate_refuses_a_preset_on_its_own_training_takes(bvh_dir, tmp_path, capsys):
+    card = json.loads((Path(training.__file__).parent / "presets" / "lstm3_small" /
+                       "card.json").read_text())
+    take = bvh_dir / "bandai_namco_dataset1" / card["training"]["train_files"][0]
+    assert main(["evaluate", "--preset", "lstm3_small", "--data", str(take), "--out",
+                 str(tmp_path / "e"), "--n-frames", "3", "--n-seeds", "1"]) == 1
+    err = capsys.readouterr().err
+    assert f"preset lstm3_small trained on 1 of the 1 file of the --data files ({take.name} " in err
