@@ -10,13 +10,15 @@ when ``path`` is given.
   (top) and the share of samples kept (bottom), against the threshold.
 - :func:`plot_retention` (Fig. 4, not in the paper): motion kept per block of generated frames
   relative to the real continuations, one line per model; 1 moves like the data, ~0 froze.
-- :func:`animate_skeleton`: seed frames in blue, generated frames in green, several views.
+- :func:`animate_skeleton` (GIF or MP4, through :class:`SkeletonAnimation`): seed frames in
+  blue, generated frames in green, front/side/top views that follow the character over a ground
+  plane, or a perspective ``3d`` view; the links come from the skeleton (:func:`drawn_links`).
 
 Example:
     >>> from motionzoo import plots
     >>> report = motionzoo.evaluate_models({"LSTM3": m3}, test_ds)               # doctest: +SKIP
     >>> plots.plot_ijv_per_frame(report, path="fig1.png")                       # doctest: +SKIP
-    >>> plots.animate_skeleton(np.concatenate([seed, gen]), ds.parents, "walk.gif",
+    >>> plots.animate_skeleton(np.concatenate([seed, gen]), ds.skeleton, "walk.gif",
     ...                        seed_frames=len(seed), fps=ds.fps)               # doctest: +SKIP
 """
 from __future__ import annotations
