@@ -22,6 +22,7 @@ from motionzoo._io import load_yaml
 from motionzoo.bvh import BVHError
 from motionzoo.bvh.axes import UP_AXES
 from motionzoo.data import MotionSequence
+from motionzoo.data.sequence import turn_up_axis
 from motionzoo.datasets import synthetic_skeleton
 from motionzoo.demo import DEMO_MODELS, run_demo
 from motionzoo.evaluation import evaluate_models
@@ -87,6 +88,11 @@ plus learning_rate, optimizer and loss; values are read as YAML (units=256, wind
     "demo": """examples:
   motionzoo demo --out demo_out
   motionzoo demo --out demo_out --minutes 3""",
+    "datasets": """examples:
+  motionzoo datasets list
+  motionzoo datasets path bandai_namco_1        # the folder to place its files in by hand (offline)
+  motionzoo datasets verify bandai_namco_1      # check them against the pinned sha256
+  motionzoo datasets verify bandai_namco_1 --repair   # move failing files aside (load fetches them)""",
 }
 
 
@@ -298,6 +304,8 @@ def _train(args: argparse.Namespace) -> int:
             raise CLIError(f"--data {item}: the file or directory does not exist")
     out = _writable_dir(args.out)
     overrides = parse_overrides(args.overrides)
+    if args.up is not None:   # recorded in the run's config (data.up_axis), so evaluation reads alike
+        overrides["up_axis"] = args.up
     try:
         run = train_run(args.model, out, data=args.data or None, synthetic=args.synthetic,
                         epochs=args.epochs, patience=args.patience, resume=args.resume,
@@ -372,9 +380,21 @@ class _Entry:
         return self.run.representation if self.run is not None else self.conventions.representation
 
 
-def _evaluation_data(entries: Sequence[_Entry], data: Sequence[str] | None, joint_map: Any = None):
+def _evaluation_data(entries: Sequence[_Entry], data: Sequence[str] | None, joint_map: Any = None,
+                     up: str = "auto"):
     """Seeds for evaluation: --data files (joints renamed by ``joint_map``, default the first
-    run's), else the first run's own test split."""
+    run's; standing along ``up``, detected for "auto", and turned into the model's up axis),
+    else the first run's own test split."""
+    if data:
+        test = _evaluation_files(entries, data, joint_map, up)
+        model_up = getattr(entries[0].conventions, "up_axis", None) or "y"
+        turn_up_axis(test, model_up)
+        return test
+    return _evaluation_files(entries, data, joint_map, up)
+
+
+def _evaluation_files(entries: Sequence[_Entry], data: Sequence[str] | None, joint_map: Any,
+                      up: str):
     first = entries[0]
     if joint_map is None and first.run is not None:
         joint_map = first.run.training.get("joint_map")
@@ -388,13 +408,13 @@ def _evaluation_data(entries: Sequence[_Entry], data: Sequence[str] | None, join
                                   step=int(first.run.config["data"].get("step", 100)), shuffle=False,
                                   normalize=False, cm_per_unit=first.run.cm_per_unit,
                                   joints=_run_joints(first.run), joint_map=joint_map,
-                                  min_shared=_recorded_min_shared(first.run),
+                                  min_shared=_recorded_min_shared(first.run), up_axis=up,
                                   fps=getattr(first.conventions, "fps", None))   # the model's rate
         conv = first.conventions
         joints = list(conv.skeleton.names) if conv.skeleton is not None else None
         return MotionSequence(source, window=first.window, step=first.window, shuffle=False,
                               normalize=False, cm_per_unit=conv.cm_per_unit, fps=conv.fps,
-                              joints=joints, joint_map=joint_map)
+                              joints=joints, joint_map=joint_map, up_axis=up)
     run = next((e.run for e in entries if e.run is not None), None)
     if run is None:
         raise CLIError("pass --data (BVH files or folders to take seeds from): presets and .keras "
@@ -438,7 +458,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if not entries:
         raise CLIError("nothing to evaluate: pass run directories, .keras files or --preset NAME")
     out = _writable_dir(args.out)
-    test = _evaluation_data(entries, args.data, args.joint_map)
+    test = _evaluation_data(entries, args.data, args.joint_map, args.up)
     for entry in entries:
         _check_compatible(entry, 3 * test.n_joints, "the evaluation data")
     overlap = _overlap_check(entries, args.data, test, args.allow_overlap)
@@ -609,6 +629,47 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_datasets(args: argparse.Namespace) -> int:
+    from motionzoo.data import download
+    from motionzoo.data.corpora import get_corpus, list_datasets
+    from motionzoo.data.sources import _short_list
+
+    if args.action == "list":
+        for name in list_datasets():
+            corpus = get_corpus(name)
+            folder = download.dataset_path(name, args.cache_dir)
+            size = f", {corpus.size / 2**20:,.1f} MiB" if corpus.size else ""
+            state = (f"complete in {folder}" if download._is_complete(folder, corpus)
+                     else f"not loaded (folder {folder})")
+            print(f"{name:<16} {len(corpus.files)} file(s){size}, "
+                  f"{'sha256-pinned' if corpus.verified else 'UNVERIFIED'}; {state}; licence "
+                  f"{corpus.licence}")
+        return 0
+    if args.name is None:
+        raise CLIError(f"datasets {args.action} needs a dataset NAME (motionzoo datasets list names them)")
+    if args.action == "path":
+        print(download.dataset_path(args.name, args.cache_dir))
+        return 0
+    report = download.verify(args.name, cache_dir=args.cache_dir, repair=args.repair)
+    total = len(report.ok) + len(report.missing) + len(report.bad)
+    print(f"{report.name}: {len(report.ok)} of {total} file(s) in {report.folder} pass their check")
+    moved = dict(report.moved)
+    for path, expected, found in report.bad:
+        print(f"  {path}: sha256 {found}, expected {expected}"
+              + (f"; moved aside to {moved[path].name}" if path in moved else ""))
+    for path in report.missing:
+        print(f"  missing: {path}")
+    if report.complete:
+        return 0
+    parts = [f"{len(report.missing)} file(s) missing ({_short_list(report.missing)})"] \
+        if report.missing else []
+    if report.bad:
+        parts.append(f"{len(report.bad)} moved aside" if report.moved else
+                     f"{len(report.bad)} failing the checksum, kept (--repair moves them aside)")
+    raise CLIError(f"{report.name} in {report.folder}: {'; '.join(parts)}; motionzoo.datasets.load"
+                   f"({report.name!r}) downloads what is missing, or place the files there by hand")
+
+
 # ------------------------------------------------------------------ parser
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
@@ -666,6 +727,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--joints", default=None,
                    help="'shared' keeps the joints all files share by name (mixed exporters)")
     _add_joint_map(p)
+    p.add_argument("--up", default=None, choices=UP_AXES,
+                   help="the data's up axis (default auto: the axis most files stand along, "
+                        "detected from the skeleton; files standing along another are turned to it)")
     p.add_argument("--min-shared", type=_fraction, default=None, metavar="FRACTION",
                    help="--joints shared refuses to keep fewer than this fraction of the largest "
                         "skeleton's joints (default 0.5; 0 keeps any shared set)")
@@ -702,6 +766,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="frames of real continuation each seed needs (default --n-frames): short "
                         "takes score --n-frames of generation against their N real frames")
     _add_joint_map(p, "; applied to --data (default: the first run's map)")
+    p.add_argument("--up", default="auto", choices=UP_AXES,
+                   help="the --data files' up axis (default auto: detected from the skeleton); "
+                        "they are turned into the model's")
     p.set_defaults(func=cmd_evaluate)
 
     p = add("generate", "Continue a BVH seed with a trained run or a preset; write BVH, GIF, MP4 or NPZ.")
@@ -730,6 +797,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-seed", dest="include_seed", action="store_false",
                    help="write only the generated frames (default: seed, then generated)")
     p.set_defaults(func=cmd_generate)
+
+    p = add("datasets", "The public corpora motionzoo.datasets.load fetches: list them, show a "
+                        "corpus's folder, verify its files.")
+    p.add_argument("action", choices=("list", "path", "verify"))
+    p.add_argument("name", nargs="?", default=None, metavar="NAME", help="a corpus (for path, verify)")
+    p.add_argument("--repair", action="store_true",
+                   help="verify: move files that fail their sha256 check aside (load fetches them again)")
+    p.add_argument("--cache-dir", default=None, metavar="DIR",
+                   help="the cache root (default $MOTIONZOO_DATA, else ~/.keras/datasets)")
+    p.set_defaults(func=cmd_datasets)
 
     p = add("presets", "List the pretrained presets shipped with motionzoo, with their quality.")
     p.set_defaults(func=cmd_presets)

@@ -3,7 +3,9 @@
 ``load(name)`` downloads a registered public corpus once (pinned URLs, sha256-checked, through
 ``keras.utils.get_file``) and returns its local directory of BVH files; ``list_datasets()``
 names them; ``get_corpus(name)`` gives the registry entry (licence, citation, files, whether it
-is verified). ``make_synthetic`` writes procedural takes for quick experiments.
+is verified); ``dataset_path(name)`` is the folder a corpus goes in (offline, place its files
+there by hand) and ``verify(name)`` checks what is there, downloading nothing.
+``make_synthetic`` writes procedural takes for quick experiments.
 
 Example:
     >>> import motionzoo
@@ -26,12 +28,16 @@ from motionzoo.data.download import (
     DownloadError,
     LicenceNotAcceptedError,
     UnverifiedDatasetError,
+    Verification,
+    dataset_path,
     default_data_dir,
     load,
+    verify,
 )
 from motionzoo.data.synthetic import KINDS, make_synthetic, synthetic_skeleton
 
-__all__ = ["load", "list_datasets", "get_corpus", "registry", "default_data_dir", "Corpus",
+__all__ = ["load", "verify", "dataset_path", "Verification", "list_datasets", "get_corpus", "registry",
+           "default_data_dir", "Corpus",
            "RemoteFile", "DatasetError", "UnknownDatasetError", "LicenceNotAcceptedError",
            "UnverifiedDatasetError", "ChecksumError", "DownloadError",
            "make_synthetic", "synthetic_skeleton", "KINDS"]

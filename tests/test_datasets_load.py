@@ -172,6 +172,105 @@ def test_checksum_mismatch_names_file_and_hashes_and_keeps_nothing(server, use_r
     assert _files_under(tmp_path / "bad") == []
 
 
+def _offline_corpus(name: str, files: dict[str, bytes]) -> Corpus:
+    # a closed port on this machine: every download fails as it does offline
+    return _corpus(name, tuple(RemoteFile(f"http://127.0.0.1:9/{n}", n, _sha(b), len(b))
+                               for n, b in files.items()))
+
+
+def test_offline_error_names_the_folder_and_the_files_to_place(use_registry, tiny_bvh, tmp_path):
+    use_registry(_offline_corpus("off", tiny_bvh))
+    names = sorted(tiny_bvh)
+    folder = tmp_path / "off"
+    with pytest.raises(DownloadError) as err:
+        load("off", cache_dir=tmp_path, verbose=False)
+    msg = str(err.value)
+    assert f"Offline? Place the 2 missing file(s) of 2 by hand in {folder}: {names[0]}, {names[1]}; " in msg
+    assert "checked against its pinned sha256" in msg
+    # placed by hand, they load with no download, and the corpus is then complete
+    folder.mkdir(exist_ok=True)
+    for name, data in tiny_bvh.items():
+        (folder / name).write_bytes(data)
+    assert load("off", cache_dir=tmp_path, verbose=False) == folder
+    assert (folder / download.MARKER).is_file()
+    assert motionzoo.datasets.dataset_path("off", tmp_path) == folder
+    assert motionzoo.datasets.verify("off", cache_dir=tmp_path).complete
+
+
+def test_a_placed_file_failing_its_checksum_is_kept_and_reported(server, use_registry, tiny_bvh, tmp_path):
+    handler, base = server
+    files = []
+    for name, data in tiny_bvh.items():
+        handler.files[f"/raw/{name}"] = data
+        files.append(RemoteFile(f"{base}/raw/{name}", name, _sha(data), len(data)))
+    use_registry(_corpus("placed", tuple(files)))
+    folder = tmp_path / "placed"
+    folder.mkdir()
+    name = sorted(tiny_bvh)[0]
+    wrong = tiny_bvh[name].replace(b"MOTION", b"MOTION\n", 1)
+    (folder / name).write_bytes(wrong)
+    with pytest.raises(ChecksumError) as err:
+        load("placed", cache_dir=tmp_path, verbose=False)
+    e = err.value
+    assert e.path == folder / name and e.expected == _sha(tiny_bvh[name]) and e.found == _sha(wrong)
+    msg = str(e)
+    assert msg.startswith(f"{folder / name}: sha256 {_sha(wrong)} ({len(wrong)} bytes) is not the pinned "
+                          f"{_sha(tiny_bvh[name])} ({len(tiny_bvh[name])} bytes) of placed's {name}")
+    assert "The file was kept" in msg and "repair=True" in msg and "--repair" in msg
+    assert (folder / name).read_bytes() == wrong and handler.hits == []   # kept, nothing fetched
+    # verify reports it and touches nothing; with repair it moves it aside
+    report = motionzoo.datasets.verify("placed", cache_dir=tmp_path)
+    assert report.bad == [(name, _sha(tiny_bvh[name]), _sha(wrong))]
+    assert report.missing == [sorted(tiny_bvh)[1]]
+    assert not report.complete and (folder / name).read_bytes() == wrong
+    report = motionzoo.datasets.verify("placed", cache_dir=tmp_path, repair=True)
+    aside = folder / f"{name}.bad-{_sha(wrong)[:12]}"
+    assert report.moved == [(name, aside)] and aside.read_bytes() == wrong and not (folder / name).exists()
+    assert {p.name: p.read_bytes() for p in load("placed", cache_dir=tmp_path, verbose=False).glob("*.bvh")} \
+        == tiny_bvh
+    assert aside.read_bytes() == wrong       # never deleted
+    # load(repair=True) moves a failing file aside and fetches the pinned one in one call
+    other = wrong + b"\n"
+    (folder / name).write_bytes(other)
+    (folder / download.MARKER).unlink()
+    path = load("placed", cache_dir=tmp_path, verbose=False, repair=True)
+    assert (path / name).read_bytes() == tiny_bvh[name]
+    assert (folder / f"{name}.bad-{_sha(other)[:12]}").read_bytes() == other
+
+
+def test_datasets_command_lists_shows_the_folder_and_verifies(use_registry, tiny_bvh, tmp_path, capsys):
+    from motionzoo.cli import main
+
+    use_registry(_offline_corpus("off", tiny_bvh))
+    folder = tmp_path / "off"
+    assert main(["datasets", "path", "off", "--cache-dir", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.strip() == str(folder)
+    assert main(["datasets", "list", "--cache-dir", str(tmp_path)]) == 0
+    mib = sum(map(len, tiny_bvh.values())) / 2**20
+    assert capsys.readouterr().out.startswith(f"off              2 file(s), {mib:.1f} MiB, sha256-pinned; "
+                                              f"not loaded (folder {folder}); licence CC0")
+    names = sorted(tiny_bvh)
+    folder.mkdir()
+    (folder / names[0]).write_bytes(b"not the file")
+    assert main(["datasets", "verify", "off", "--cache-dir", str(tmp_path)]) == 1
+    out, err = capsys.readouterr()
+    assert out.splitlines() == [f"off: 0 of 2 file(s) in {folder} pass their check",
+                                f"  {names[0]}: sha256 {_sha(b'not the file')}, "
+                                f"expected {_sha(tiny_bvh[names[0]])}",
+                                f"  missing: {names[1]}"]
+    assert err.startswith(f"motionzoo datasets: error: off in {folder}: 1 file(s) missing ({names[1]}); "
+                          f"1 failing the checksum, kept (--repair moves them aside)")
+    assert (folder / names[0]).read_bytes() == b"not the file"
+    assert main(["datasets", "verify", "off", "--repair", "--cache-dir", str(tmp_path)]) == 1
+    assert "moved aside to" in capsys.readouterr().out and not (folder / names[0]).exists()
+    for name, data in tiny_bvh.items():
+        (folder / name).write_bytes(data)
+    assert main(["datasets", "verify", "off", "--cache-dir", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.strip() == f"off: 2 of 2 file(s) in {folder} pass their check"
+    assert main(["datasets", "verify", "--cache-dir", str(tmp_path)]) == 1
+    assert "needs a dataset NAME" in capsys.readouterr().err
+
+
 def test_interrupted_download_then_retry(server, use_registry, tiny_bvh, tmp_path):
     handler, base = server
     blob = _targz(tiny_bvh)

@@ -8,7 +8,14 @@ place when complete. A marker written last records that a corpus is complete, so
 return at once.
 
 The cache root is ``cache_dir`` when given, else ``$MOTIONZOO_DATA``, else ``~/.keras/datasets``;
-each corpus lives in ``<root>/<name>/``.
+each corpus lives in ``<root>/<name>/`` (:func:`dataset_path`).
+
+Offline, place the registry's files there by hand (the error of a failed download names the
+folder and the files): ``load`` checks each against its pinned sha256 and downloads nothing
+that is already there. A file already in the folder whose checksum fails is never deleted:
+``load`` and :func:`verify` raise :class:`ChecksumError` naming it, the expected and the found
+hash, and only ``repair=True`` moves it aside (``<file>.bad-<sha256 prefix>``) to download it
+again.
 
 Example:
     >>> from motionzoo.data.download import load
@@ -27,8 +34,9 @@ import shutil
 import tarfile
 import warnings
 import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
-from typing import Iterator
+from typing import Any, Iterator
 
 from motionzoo._progress import resolve_verbose
 from motionzoo.data.corpora import Corpus, DatasetError, RemoteFile, get_corpus
@@ -48,7 +56,20 @@ class UnverifiedDatasetError(DatasetError):
 
 
 class ChecksumError(DatasetError):
-    """A downloaded file's sha256 is not the pinned one (it was removed from the cache)."""
+    """A file's sha256 is not the pinned one.
+
+    A download that fails its check is not kept; a file already in the corpus's folder (placed
+    by hand, or changed since) is kept as it is unless ``repair=True`` moves it aside.
+
+    Attributes:
+        path: the file (in the cache folder, or the registry path of a failed download).
+        expected, found: the pinned and the actual sha256.
+    """
+
+    def __init__(self, message: str, *, path: Any = None, expected: str | None = None,
+                 found: str | None = None) -> None:
+        super().__init__(message)
+        self.path, self.expected, self.found = path, expected, found
 
 
 class DownloadError(DatasetError, OSError):
@@ -121,14 +142,54 @@ def _keras_output(enabled: bool) -> Iterator[None]:
             config.enable_interactive_logging()
 
 
-def _fetch(f: RemoteFile, dest: Path) -> bool:
+def dataset_path(name: str, cache_dir: str | os.PathLike | None = None) -> Path:
+    """The folder :func:`load` keeps corpus ``name`` in (and where to place its files by hand).
+
+    Example:
+        >>> dataset_path("cmu", cache_dir="/data").as_posix()
+        '/data/cmu'
+    """
+    root = Path(cache_dir).expanduser() if cache_dir is not None else default_data_dir()
+    return root / get_corpus(name).name
+
+
+def _aside(dest: Path, found: str) -> Path:
+    return dest.with_name(f"{dest.name}.bad-{found[:12]}")
+
+
+def _placed_mismatch(corpus: Corpus, f: RemoteFile, dest: Path, found: str) -> ChecksumError:
+    size = dest.stat().st_size
+    return ChecksumError(
+        f"{dest}: sha256 {found} ({size} bytes) is not the pinned {f.sha256}"
+        f"{f' ({f.size} bytes)' if f.size is not None else ''} of {corpus.name}'s {f.path}. The "
+        f"file was kept as it is: if you placed it by hand, it is another file or version (the "
+        f"registry's comes from {f.url}). To move it aside to {_aside(dest, found).name} and "
+        f"download it again, pass repair=True (motionzoo datasets verify {corpus.name} --repair, "
+        f"then load again)", path=dest, expected=f.sha256, found=found)
+
+
+def _check_placed(corpus: Corpus, f: RemoteFile, dest: Path, repair: bool) -> bool:
+    """True when ``dest`` holds ``f``'s bytes (or ``f`` has no checksum); a file that fails
+    the check raises ChecksumError, or with ``repair`` is moved aside (False: fetch it)."""
+    if not dest.is_file():
+        return False
+    if f.sha256 is None:
+        return True
+    found = sha256_file(dest)
+    if found == f.sha256:
+        return True
+    if not repair:
+        raise _placed_mismatch(corpus, f, dest, found)
+    os.replace(dest, _aside(dest, found))
+    return False
+
+
+def _fetch(f: RemoteFile, dest: Path, corpus: Corpus | None = None, repair: bool = False) -> bool:
     """Make ``dest`` hold ``f``'s verified bytes; True when it was downloaded now."""
     import keras
 
-    if dest.is_file():
-        if f.sha256 is None or sha256_file(dest) == f.sha256:
-            return False
-        dest.unlink()  # outdated or corrupt: fetch again
+    if corpus is not None and _check_placed(corpus, f, dest, repair):
+        return False
     dest.parent.mkdir(parents=True, exist_ok=True)
     part = dest.with_name(f".{dest.name}.{os.getpid()}.part")
     try:
@@ -147,11 +208,30 @@ def _fetch(f: RemoteFile, dest: Path) -> bool:
                 f"{f.path}: sha256 mismatch for the download from {f.url}: expected {f.sha256}"
                 f"{f' ({f.size} bytes)' if f.size is not None else ''}, found {found} "
                 f"({found_size} bytes). The file was not kept in the cache ({dest.parent}); the "
-                "source may have changed or the download was corrupted.") from None
+                "source may have changed or the download was corrupted.", path=f.path,
+                expected=f.sha256, found=found) from None
         raise DownloadError(f"{f.path}: download from {f.url} failed: {e}. Nothing partial was kept; "
-                            "call load() again to retry (files already complete are kept).") from e
+                            "call load() again to retry (files already complete are kept)."
+                            + (_by_hand(corpus, _corpus_folder(dest, f)) if corpus is not None
+                               else "")) from e
     os.replace(got, dest)
     return True
+
+
+def _corpus_folder(dest: Path, f: RemoteFile) -> Path:
+    for _ in PurePosixPath(f.path).parts:
+        dest = dest.parent
+    return dest
+
+
+def _by_hand(corpus: Corpus, root: Path) -> str:
+    """Where and what to place by hand when downloads cannot be made (offline)."""
+    missing = [f.path for f in corpus.files if not (root / f.path).is_file()]
+    shown = ", ".join(missing[:8]) + (f", ... ({len(missing) - 8} more: motionzoo datasets verify "
+                                      f"{corpus.name} lists them all)" if len(missing) > 8 else "")
+    return (f" Offline? Place the {len(missing)} missing file(s) of {len(corpus.files)} by hand in "
+            f"{root}: {shown}; each is checked against its pinned sha256 and nothing already there "
+            f"is downloaded again")
 
 
 def _safe_members(names: list[str], archive: Path) -> None:
@@ -203,7 +283,7 @@ def _check_licence(corpus: Corpus, accept_licence: bool) -> None:
 
 
 def load(name: str, *, cache_dir: str | os.PathLike | None = None, accept_licence: bool = False,
-         allow_unverified: bool = False, verbose: bool | str = "auto") -> Path:
+         allow_unverified: bool = False, verbose: bool | str = "auto", repair: bool = False) -> Path:
     """Download (once) and return the local directory of a registered corpus's BVH files.
 
     Args:
@@ -217,6 +297,12 @@ def load(name: str, *, cache_dir: str | os.PathLike | None = None, accept_licenc
             registry); it warns, giving the sha256 of what was downloaded.
         verbose: ``"auto"``, 1 or True: what is downloaded and a progress bar (one line when
             stdout is not a terminal); 2: what and one line; 0 or False: silent.
+        repair: move a file in the folder whose sha256 is not the pinned one aside
+            (``<file>.bad-<sha256 prefix>``) and download it again. Default: raise
+            ChecksumError and keep the file as it is.
+
+    Files already in the folder (downloaded before, or placed there by hand when offline) are
+    checked against their pinned sha256 and not downloaded again.
 
     Returns:
         The corpus's directory; BVH files lie in it or in folders below (``rglob("*.bvh")``),
@@ -226,8 +312,10 @@ def load(name: str, *, cache_dir: str | os.PathLike | None = None, accept_licenc
         UnknownDatasetError: the name is not registered (close names are suggested).
         LicenceNotAcceptedError: the licence must be accepted first (the message says how).
         UnverifiedDatasetError: no pinned checksums and ``allow_unverified`` is False.
-        ChecksumError: a download's sha256 differs from the pinned one (nothing is kept).
-        DownloadError: a download failed or was cut short (nothing partial is kept).
+        ChecksumError: a download's sha256 differs from the pinned one (nothing is kept), or a
+            file in the folder fails its check (kept, unless ``repair``).
+        DownloadError: a download failed or was cut short (nothing partial is kept); offline,
+            the message names the folder and the files to place there by hand.
 
     Example:
         >>> import motionzoo
@@ -240,8 +328,7 @@ def load(name: str, *, cache_dir: str | os.PathLike | None = None, accept_licenc
         raise UnverifiedDatasetError(
             f"dataset {corpus.name!r} has no pinned checksums, so a download cannot be verified: "
             f"{corpus.note} Pass allow_unverified=True to load it anyway.")
-    root = Path(cache_dir).expanduser() if cache_dir is not None else default_data_dir()
-    target = root / corpus.name
+    target = dataset_path(corpus.name, cache_dir)
     if _is_complete(target, corpus):
         _warn_unverified(corpus, target)
         return target
@@ -262,7 +349,7 @@ def load(name: str, *, cache_dir: str | os.PathLike | None = None, accept_licenc
     with _keras_output(level == 1 and not many):   # get_file's own bar: on a terminal only
         for n, f in enumerate(corpus.files):
             dest = target / f.path
-            fresh = _fetch(f, dest)
+            fresh = _fetch(f, dest, corpus, repair)
             if f.sha256 is None:
                 found[f.path] = sha256_file(dest)
             if f.extract and (fresh or not _extract_dir(dest).is_dir()):
@@ -276,6 +363,70 @@ def load(name: str, *, cache_dir: str | os.PathLike | None = None, accept_licenc
                    "unverified_sha256": found}, fh, indent=1)
     _warn_unverified(corpus, target)
     return target
+
+
+@dataclass
+class Verification:
+    """What :func:`verify` found in a corpus's folder.
+
+    Attributes:
+        name: the corpus.
+        folder: its folder (:func:`dataset_path`).
+        ok: registry paths whose file is there with the pinned sha256 (or, unverified corpora,
+            is there).
+        missing: registry paths with no file.
+        bad: ``(path, expected sha256, found sha256)`` of files that fail the check.
+        moved: ``(path, where it was moved)`` with ``repair=True``.
+    """
+
+    name: str
+    folder: Path
+    ok: list[str] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)
+    bad: list[tuple[str, str, str]] = field(default_factory=list)
+    moved: list[tuple[str, Path]] = field(default_factory=list)
+
+    @property
+    def complete(self) -> bool:
+        """True when every file is there and passes its check."""
+        return not self.missing and not self.bad
+
+
+def verify(name: str, *, cache_dir: str | os.PathLike | None = None, repair: bool = False) -> Verification:
+    """Check the files in a corpus's folder against the registry, downloading nothing.
+
+    Args:
+        name: a registered corpus.
+        cache_dir: the cache root (default as :func:`load`'s).
+        repair: move files that fail their check aside (``<file>.bad-<sha256 prefix>``), so
+            that :func:`load` downloads them again. Default: report them and touch nothing.
+
+    Returns:
+        A :class:`Verification`.
+
+    Example:
+        >>> report = verify("bandai_namco_1")                       # doctest: +SKIP
+        >>> report.complete, len(report.missing), report.bad[:1]    # doctest: +SKIP
+        (False, 174, [])
+    """
+    corpus = get_corpus(name)
+    folder = dataset_path(corpus.name, cache_dir)
+    report = Verification(corpus.name, folder)
+    for f in corpus.files:
+        dest = folder / f.path
+        if not dest.is_file():
+            report.missing.append(f.path)
+            continue
+        found = sha256_file(dest) if f.sha256 is not None else None
+        if found is None or found == f.sha256:
+            report.ok.append(f.path)
+            continue
+        report.bad.append((f.path, str(f.sha256), found))
+        if repair:
+            aside = _aside(dest, found)
+            os.replace(dest, aside)
+            report.moved.append((f.path, aside))
+    return report
 
 
 def _warn_unverified(corpus: Corpus, target: Path) -> None:
