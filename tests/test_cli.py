@@ -255,7 +255,7 @@ def test_config_fields_that_must_be_strings_are_checked(tmp_path, capsys):
     (["train", "lstm1_small", "--synthetic", "--out", "{tmp}/x", "--epochs", "-3"],
      "argument --epochs: expected a whole number >= 1, found '-3'"),
     (["train", "lstm1_small", "--synthetic", "--out", "{tmp}/x", "--seed", "{tmp}"],
-     "argument --seed: invalid int value: '{tmp}'"),
+     "argument --seed: expected a whole number in [0, 4294967295], found '{tmp}'"),
     (["generate", "{tmp}", "--seed", "a.bvh", "--frames", "0", "--out", "o.bvh"],
      "argument --frames: expected a whole number >= 1, found '0'"),
 ])

@@ -13,19 +13,32 @@ from motionzoo.presets import PresetError, load_preset, preset_dir
 
 
 @pytest.mark.parametrize("override, message", [
-    ({"learning_rate": -0.5}, "override learning_rate=-0.5: optimizer.learning_rate: expected a finite "
-                              "number > 0, found -0.5"),
-    ({"learning_rate": float("nan")}, "optimizer.learning_rate: expected a finite number > 0, found nan"),
-    ({"learning_rate": "fast"}, "optimizer.learning_rate: expected a finite number > 0, found 'fast'"),
-    ({"units": "abc"}, "override units='abc': architecture.units: expected a whole number >= 1"),
-    ({"layers": 0}, "architecture.layers: expected a whole number >= 1, found 0"),
-    ({"window": 2.5}, "data.window: expected a whole number >= 1, found 2.5"),
-    ({"fps": -5}, "data.fps: expected a finite frame rate > 0"),
+    ({"learning_rate": -0.5}, "override learning_rate=-0.5: expected a finite number > 0, found -0.5"),
+    ({"learning_rate": float("nan")}, "override learning_rate=nan: expected a finite number > 0, found nan"),
+    ({"learning_rate": "fast"}, "override learning_rate='fast': expected a finite number > 0, found 'fast'"),
+    ({"units": "abc"}, "override units='abc': expected a whole number >= 1"),
+    ({"layers": 0}, "override layers=0: expected a whole number >= 1, found 0"),
+    ({"window": 2.5}, "override window=2.5: expected a whole number >= 1, found 2.5"),
+    ({"fps": -5}, "override fps=-5: expected a finite frame rate > 0"),
+    ({"layers": 3, "units": [4, 4]}, "override units=[4, 4]: expected one int or one per layer (3 layers)"),
+    ({"learning_rate": 1e-3, "units": 8, "beta_1": 2}, None),
 ])
 def test_bad_override_numbers_are_refused_naming_the_override(override, message):
+    if message is None:   # beta_1 is not an override key: refused as an unknown override
+        with pytest.raises(ConfigError, match="unknown override 'beta_1'"):
+            apply_overrides(model_config("lstm1_small"), override)
+        return
     with pytest.raises(ConfigError) as info:
         apply_overrides(model_config("lstm1_small"), override)
     assert message in str(info.value)
+
+
+def test_a_bad_number_the_overrides_did_not_set_names_them_and_the_field():
+    cfg = model_config("lstm1_small")
+    cfg["optimizer"] = {"class_name": "Adam", "config": {"learning_rate": 1e-3, "beta_1": 2}}
+    with pytest.raises(ConfigError, match=r"^config with override units=8: optimizer.beta_1: expected a "
+                                          r"number in \[0, 1\), found 2$"):
+        apply_overrides(cfg, {"units": 8})
 
 
 def test_good_overrides_pass():

@@ -30,7 +30,13 @@ _POSITIVE = ("learning_rate", "epsilon", "clipnorm", "global_clipnorm", "clipval
 _UNIT_INTERVAL = ("beta_1", "beta_2", "rho", "momentum", "ema_momentum")
 
 
-def _error(where: str, field: str, expected: str, found: Any) -> Exception:
+def _error(where: Any, field: str, expected: str, found: Any) -> Exception:
+    if isinstance(where, Mapping):   # overrides: name the one that set this field
+        key = field.rsplit(".", 1)[-1]
+        if key in where:
+            return ConfigError(f"override {key}={where[key]!r}: expected {expected}, found {found!r}")
+        given = ", ".join(f"{k}={v!r}" for k, v in where.items())
+        where = f"config with override{'s' if len(where) > 1 else ''} {given}"
     return ConfigError(f"{where}: {field}: expected {expected}, found {found!r}")
 
 
@@ -50,7 +56,7 @@ def _number(value: Any) -> float | None:
     return float(value)
 
 
-def _check_architecture(arch: Mapping, where: str) -> None:
+def _check_architecture(arch: Mapping, where: Any) -> None:
     layers = arch.get("layers")
     if layers is not None and (_whole(layers) is None or _whole(layers) < 1):
         raise _error(where, "architecture.layers", "a whole number >= 1", layers)
@@ -67,7 +73,7 @@ def _check_architecture(arch: Mapping, where: str) -> None:
         raise _error(where, "architecture.units", "a whole number >= 1 (or one per layer)", units)
 
 
-def _check_optimizer(optimizer: Any, where: str) -> None:
+def _check_optimizer(optimizer: Any, where: Any) -> None:
     if not isinstance(optimizer, Mapping):
         return  # a name such as "adam": Keras' defaults
     config = optimizer.get("config") or {}
@@ -85,7 +91,7 @@ def _check_optimizer(optimizer: Any, where: str) -> None:
             raise _error(where, f"optimizer.{key}", "a number in [0, 1)", value)
 
 
-def _check_data(data: Mapping, where: str) -> None:
+def _check_data(data: Mapping, where: Any) -> None:
     for key in ("window", "step", "batch_size"):
         if key in data and (_whole(data[key]) is None or _whole(data[key]) < 1):
             raise _error(where, f"data.{key}", "a whole number >= 1", data[key])
@@ -96,13 +102,14 @@ def _check_data(data: Mapping, where: str) -> None:
             raise _error(where, "data.fps", "a finite frame rate > 0 (or null for the data's own)", fps)
 
 
-def check_config_values(config: Mapping, where: str) -> None:
+def check_config_values(config: Mapping, where: str | Mapping[str, Any]) -> None:
     """Check a config's layer sizes, data window and optimizer numbers.
 
     Args:
         config: a model config (any of ``architecture``, ``data``, ``optimizer`` may be absent).
-        where: where it came from (a file path, ``"config dict"``, ``"override units=..."``),
-            put at the start of the message.
+        where: where it came from (a file path, ``"config dict"``), put at the start of the
+            message; or the overrides just applied, so the message names the one at fault
+            (``override units='abc': expected ...``).
 
     Raises:
         ConfigError: naming ``where``, the field, what was expected and what was found.

@@ -24,7 +24,7 @@ A config has these top-level fields:
     optimizer     a Keras-serialised optimizer, e.g. {class_name: RMSprop, config: {...}}
     loss          a Keras loss name
     data          window, step, batch_size, targets (and optionally representation, fps,
-                  augment, root): the data the entry is meant to be trained on
+                  augment, root, up_axis): the data the entry is meant to be trained on
     training      optional: the training scheme (teacher_forcing, auto_conditioning,
                   scheduled_sampling; input noise), see ``motionzoo.models.schemes``
     generation    optional: ``constrain_bones`` (project every generated frame onto the
@@ -71,7 +71,7 @@ TOP_LEVEL_FIELDS = ("name", "builder", "description", "reference", "architecture
 # Overrides that address something other than an `architecture` or `data` field.
 _SPECIAL_OVERRIDES = ("optimizer", "learning_rate", "loss")
 # Data fields every entry accepts as overrides, whether or not its YAML sets them.
-_DATA_OPTIONS = ("representation", "fps", "augment", "root")
+_DATA_OPTIONS = ("representation", "fps", "augment", "root", "up_axis")
 # Fields of the optional `training` and `generation` sections (see models/schemes.py).
 _TRAINING_FIELDS = ("scheme", "ground_truth_frames", "condition_frames", "teacher_forcing_start",
                     "teacher_forcing_end", "decay_epochs", "input_noise", "noise_ramp_epochs",
@@ -433,8 +433,7 @@ def apply_overrides(config: dict, overrides: Mapping[str, Any]) -> dict:
         else:
             cfg["data"][key] = value
     if overrides:
-        given = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
-        check_config_values(cfg, f"override{'s' if len(overrides) > 1 else ''} {given}")
+        check_config_values(cfg, dict(overrides))
     return cfg
 
 
