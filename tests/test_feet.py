@@ -323,3 +323,27 @@ def test_evaluation_table_has_foot_columns_beside_ijv():
     off = evaluate_models({"slide": model}, (seed, truth, PARENTS, NAMES), n_frames=5, n_seeds=2,
                           mode="window", fps=FPS, verbose=0, feet=None)
     assert "foot_skate" not in off.columns
+
+
+def test_cli_generate_fix_feet_moves_only_the_legs(tmp_path, capsys):
+    from motionzoo.cli import main
+
+    out = {}
+    for flag in ([], ["--fix-feet"]):
+        path = tmp_path / f"w{len(flag)}.npz"
+        assert main(["generate", "--preset", "lstm3_long_small", "--frames", "60", "--out", str(path),
+                     *flag]) == 0
+        out[bool(flag)] = motionzoo.synthesis.load_npz(path)
+    raw, fixed = out[False]["positions"], out[True]["positions"]
+    names = list(out[True]["joint_names"])
+    parents = out[True]["parents"]
+    seed = int(out[True]["seed_frames"])
+    legs = [names.index(n) for n in ("LowerLeg_L", "Foot_L", "Toes_L", "LowerLeg_R", "Foot_R", "Toes_R")]
+    rest = [j for j in range(len(names)) if j not in legs]
+    np.testing.assert_array_equal(fixed[:, rest], raw[:, rest])
+    np.testing.assert_array_equal(fixed[:seed], raw[:seed])                  # the seed as it was
+    assert np.abs(fixed[:, legs] - raw[:, legs]).max() > 0.5
+    np.testing.assert_allclose(metrics.bone_lengths(fixed, parents), metrics.bone_lengths(raw, parents),
+                               atol=1e-3)
+    skate = [foot_skate(x[seed:], parents, names, fps=30, reference=x[:seed]) for x in (raw, fixed)]
+    assert skate[1] < skate[0]
