@@ -127,3 +127,26 @@ def test_sdist_and_wheel_carry_the_zoo_configs_and_an_install_reads_them(tmp_pat
     done = subprocess.run([str(python), "-c", check], cwd=tmp_path, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.split() == [str(len(expected)), "1000"]
+
+
+def test_the_tensorboard_extra_names_what_keras_needs_on_torch():
+    from setuptools.config.setupcfg import read_configuration
+
+    extras = read_configuration(REPO_ROOT / "setup.cfg")["options"]["extras_require"]
+    assert extras["tensorboard"] == ["tensorboardX>=2.6"]
+    import keras.src.callbacks.tensorboard as tb  # what it imports off TensorFlow
+
+    assert "tensorboardX" in Path(tb.__file__).read_text()
+
+
+def test_keras_tensorboard_callback_writes_events_with_the_extra(tmp_path):
+    pytest.importorskip("tensorboardX", reason="pip install motionzoo[tensorboard]")
+    import keras
+    import numpy as np
+
+    model = keras.Sequential([keras.Input((3,)), keras.layers.Dense(1)])
+    model.compile("sgd", "mse")
+    x = np.zeros((8, 3), "float32")
+    model.fit(x, x[:, :1], validation_data=(x, x[:, :1]), epochs=2, verbose=0,
+              callbacks=[keras.callbacks.TensorBoard(tmp_path, write_graph=False)])
+    assert sorted(p.parent.name for p in tmp_path.rglob("events.out.tfevents.*")) == ["train", "validation"]
