@@ -11,8 +11,13 @@ A run directory contains:
     normalizer.json   the fitted Normalizer (reused, never refitted, on resume)
     skeleton.bvh      the skeleton (one rest frame), so output can be written back as BVH
     history.csv       one row per epoch, as Keras' CSVLogger writes it: loss, val_loss, val_ijv, ...
-    state.json        epochs finished, the best value and epoch, EarlyStopping's wait count
-    metrics.json      the final validation figures
+    state.json        epochs finished, the best value and epoch (0-based), EarlyStopping's wait
+                      count; kept_epoch / last_epoch (1-based, as the console counts) and files
+                      say which epoch model.keras and last.keras hold
+    metrics.json      the validation figures of the kept epoch (kept_epoch), and of the last
+                      epoch under last_epoch
+    splits.json       the train / val / test files (content digests) and the frame ranges each
+                      part's windows cover (:func:`read_splits`; ``motionzoo info RUN``)
     .lock             present while a training writes the directory (holds its pid)
 
 Guarantees:
