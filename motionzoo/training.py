@@ -622,7 +622,7 @@ def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None,
 
     data = dict(config.get("data", {}))
     kwargs = {k: data[k] for k in ("window", "step", "batch_size", "targets", "root", "representation",
-                                   "fps", "augment") if k in data}
+                                   "fps", "augment", "up_axis") if k in data}
     if normalizer is not None:
         kwargs["normalizer"] = normalizer
     if val is None or test is None:

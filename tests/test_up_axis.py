@@ -125,3 +125,63 @@ def test_cli_generate_up(bvh_dir, tmp_path, capsys):
 
     npz = load_npz(tmp_path / "gen.npz")
     assert detect_up_axis(npz["positions"], gen.skeleton.parents)[0] == "z"
+
+
+def _turned_copy(src, dst, axis):
+    motion = read_bvh(src)
+    R = up_rotation("y", axis)
+    positions_to_bvh(rotate_positions(motion.positions(), R), rotate_skeleton(motion.skeleton, R), dst,
+                     frame_time=motion.frame_time, reference=False)
+    return dst
+
+
+def test_training_data_stand_along_one_axis(bvh_dir, tmp_path):
+    from motionzoo.data import MotionSequence
+    from motionzoo.data.sequence import turn_up_axis
+
+    d = bvh_dir / "bandai_namco_dataset1"
+    ys = [d / "dataset-1_walk_normal_001.bvh", d / "dataset-1_walk_happy_001.bvh"]
+    z = _turned_copy(d / "dataset-1_walk_sad_001.bvh", tmp_path / "sad_zup.bvh", "z")
+    with pytest.warns(UserWarning,
+                      match=r"1 file\(s\) stand along another axis than the y.*sad_zup.bvh \(z\)"):
+        mixed = MotionSequence([*ys, z], window=30, step=30, shuffle=False, normalize=False, cache_dir=False)
+    assert mixed.up_axis == "y"
+    original = MotionSequence([d / "dataset-1_walk_sad_001.bvh"], window=30, step=30, shuffle=False,
+                              normalize=False, cache_dir=False)
+    np.testing.assert_allclose(mixed._store.arrays[2], original._store.arrays[0], atol=1e-3)
+    # a corpus that all stands along z trains along z (as the model's conventions then say)
+    zs = [_turned_copy(p, tmp_path / f"{p.stem}_z.bvh", "z") for p in ys]
+    zseq = MotionSequence(zs, window=30, step=30, normalize=False, cache_dir=False)
+    assert zseq.up_axis == "z"
+    said = MotionSequence(zs, window=30, step=30, normalize=False, cache_dir=False, up_axis="y")
+    assert said.up_axis == "y"
+    # evaluation data are turned into the model's axis
+    turn_up_axis(zseq, "y")
+    assert zseq.up_axis == "y"
+    y_only = MotionSequence(ys, window=30, step=30, normalize=False, cache_dir=False)
+    np.testing.assert_allclose(zseq._store.arrays[0], y_only._store.arrays[0], atol=1e-3)
+
+
+@pytest.mark.slow
+def test_cli_trains_generates_and_evaluates_along_the_datas_axis(synthetic_paths, tmp_path):
+    import yaml
+
+    import motionzoo
+    from motionzoo.cli import main
+
+    zs = [str(_turned_copy(p, tmp_path / f"z{i}.bvh", "z")) for i, p in enumerate(synthetic_paths)]
+    run = tmp_path / "run"
+    assert main(["train", "lstm1_small", "--data", *zs, "--out", str(run), "--epochs", "1", "--verbose",
+                 "0", "--up", "auto", "units=8", "window=30", "step=15"]) == 0
+    assert yaml.safe_load((run / "config.yaml").read_text())["config"]["data"]["up_axis"] == "auto"
+    model = motionzoo.load(run)
+    assert model.conventions.up_axis == "z"
+    # a Y-up seed is turned into the model's z and written back y-up
+    out = tmp_path / "gen.bvh"
+    assert main(["generate", str(run), "--seed", synthetic_paths[0], "--frames", "20",
+                 "--out", str(out)]) == 0
+    gen = read_bvh(out)
+    assert detect_up_axis(gen.positions(), gen.skeleton.parents, gen.skeleton.names)[0] == "y"
+    # Y-up evaluation data are turned into the model's axis
+    assert main(["evaluate", str(run), "--data", *synthetic_paths[:2], "--out", str(tmp_path / "ev"),
+                 "--n-frames", "10", "--n-seeds", "2", "--allow-overlap"]) == 0

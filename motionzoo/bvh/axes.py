@@ -28,7 +28,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["UP_AXES", "UpAxisError", "check_up_axis", "detect_up_axis", "resolve_up_axis",
+__all__ = ["UP_AXES", "UpAxisError", "check_up_axis", "common_up_axis", "detect_up_axis", "resolve_up_axis",
            "rotate_positions", "rotate_skeleton", "up_rotation"]
 
 #: The values ``up_axis=`` / ``--up`` take: detect from the skeleton, or say it.
@@ -36,6 +36,8 @@ UP_AXES = ("auto", "y", "z", "x")
 _AXIS = {"x": 0, "y": 1, "z": 2}
 # the detected direction must lie within this angle of a coordinate axis
 _MAX_TILT_DEG = 40.0
+# ... and within this one for a file of a training corpus to count (others are left as they are)
+_CORPUS_TILT_DEG = 30.0
 
 
 class UpAxisError(ValueError):
@@ -133,8 +135,16 @@ def _deepest(j: int, children: list[list[int]]) -> int:
     return best
 
 
+_FOOT_WORDS = ("foot", "toe", "ankle")
+
+
 def _landmarks(parents: np.ndarray, names: Sequence[str] | None) -> tuple[int, int, list[int]]:
-    """(pelvis, top of the spine, feet) joint indices from the hierarchy."""
+    """(pelvis, top of the spine, feet) joint indices from the hierarchy (and names, if given).
+
+    With names, the top is the first joint named ``*head*`` (not ``*end*``) and the feet are the
+    joints named ``*foot*``, ``*toe*`` or ``*ankle*`` (none named: no feet); without, the top is
+    the chest (the first joint with three children along the largest branch of the pelvis) and
+    the feet the ends of the pelvis's other branches."""
     parents = np.asarray(parents, dtype=np.int64)
     n = len(parents)
     children: list[list[int]] = [[] for _ in range(n)]
@@ -148,22 +158,21 @@ def _landmarks(parents: np.ndarray, names: Sequence[str] | None) -> tuple[int, i
         raise UpAxisError("the skeleton is a single chain; its up axis cannot be told from it")
     size = _subtree_sizes(parents)
     upper = max(children[pelvis], key=lambda c: size[c])
-    below = set()
-    stack = [upper]
-    while stack:
-        k = stack.pop()
-        below.add(k)
-        stack.extend(children[k])
+    lower = [str(x).lower() for x in names] if names is not None else None
     top = None
-    if names is not None:
-        heads = [j for j in sorted(below) if "head" in str(names[j]).lower()
-                 and "end" not in str(names[j]).lower()]
+    if lower is not None:
+        heads = [j for j in range(n) if "head" in lower[j] and "end" not in lower[j]]
         top = heads[0] if heads else None
     if top is None:
         top = upper
         while 0 < len(children[top]) < 3:
             top = max(children[top], key=lambda c: size[c])
-    feet = [_deepest(c, children) for c in children[pelvis] if c != upper]
+    if lower is not None:
+        feet = [j for j in range(n) if any(w in lower[j] for w in _FOOT_WORDS)]
+    else:
+        feet = [_deepest(c, children) for c in children[pelvis] if c != upper]
+    if top == pelvis:
+        raise UpAxisError("the skeleton has no spine above its pelvis; its up axis cannot be told")
     return pelvis, top, feet
 
 
@@ -244,3 +253,41 @@ def resolve_up_axis(up_axis: str, positions: Any, parents: Any, names: Sequence[
     except UpAxisError as error:
         raise UpAxisError(f"{label}: {error}; pass {option}=y, z or x to say which axis is up "
                           f"(the model's is {target})") from None
+
+
+def common_up_axis(takes: Sequence[np.ndarray], parents: Any, names: Sequence[str] | None = None,
+                   *, max_frames: int = 240) -> tuple[str, list[str | None]]:
+    """The up axis most takes of a corpus stand along, and each take's own.
+
+    Args:
+        takes: per take, (F, J, 3) or joint-major (F, 3J) positions of one skeleton.
+        parents, names: the skeleton (see :func:`detect_up_axis`).
+        max_frames: frames per take looked at (spread over the take).
+
+    Returns:
+        ``(axis, per_take)``: the most common detected axis (``"y"`` when none can be told, ties
+        to ``"y"`` first) and each take's detected axis (None where it cannot be told within 30
+        degrees).
+
+    Example:
+        >>> common_up_axis(store.arrays, store.parents, store.joint_names)    # doctest: +SKIP
+        ('y', ['y', 'y', 'z'])
+    """
+    found: list[str | None] = []
+    for take in takes:
+        arr = np.asarray(take)
+        if len(arr) == 0:
+            found.append(None)
+            continue
+        step = max(1, -(-len(arr) // max_frames))
+        try:
+            axis, tilt = detect_up_axis(arr[::step], parents, names)
+        except (UpAxisError, ValueError):
+            axis, tilt = None, None
+        # a corpus is only turned on clear evidence
+        found.append(axis if tilt is not None and tilt <= _CORPUS_TILT_DEG else None)
+    known = [a for a in found if a is not None]
+    if not known:
+        return "y", found
+    counts = {a: known.count(a) for a in dict.fromkeys(["y"] + known)}
+    return max(counts, key=lambda a: counts[a]), found

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from pathlib import Path
 from typing import Any
 
 import keras
@@ -70,7 +71,11 @@ class MotionSequence(keras.utils.PyDataset):
         root: ``"global"`` (positions as recorded; the paper and the zoo's paper
             entries) or ``"window"`` (relative to the root's ground projection
             at each window's first frame; see :mod:`motionzoo.data.root`).
-        up_axis: the vertical axis for ``root="window"`` (default ``"y"``, as in BVH).
+        up_axis: the data's vertical axis (``root="window"``, ``"local"`` features, rotation and
+            mirroring use it; the model's conventions record it): ``"auto"`` (the default) detects
+            it from the skeleton (:func:`motionzoo.bvh.axes.common_up_axis`: the axis most files
+            stand along; files standing along another are turned to it, with a warning; ``"y"``
+            without a skeleton), or ``"y"``, ``"z"``, ``"x"`` to say it.
         joints: None, ``"shared"`` (joints all files share by name; warns with the joints it
             drops per file) or a list of names.
         joint_map: rename each file's joints first, onto one set of names: ``"auto"``, a
@@ -117,7 +122,7 @@ class MotionSequence(keras.utils.PyDataset):
     def __init__(self, source: Any, *, window: int = 200, step: int = 100, batch_size: int = 32,
                  shuffle: bool = True, seed: int | None = None, targets: str = "next",
                  normalize: bool = True, normalizer: Normalizer | None = None, root: str = "global",
-                 up_axis: str | int = "y", joints: Any = None, skeleton: Any = None,
+                 up_axis: str | int = "auto", joints: Any = None, skeleton: Any = None,
                  fps: float | None = None, cache_dir: Any = None, cm_per_unit: float | None = None,
                  representation: str = "global", augment: Any = None,
                  verbose: Any = "auto", read_workers: int = 1,
@@ -134,7 +139,8 @@ class MotionSequence(keras.utils.PyDataset):
         self.shard_index, self.shard_count = _check_shard(shard, self.batch_size)
         self.targets = targets
         self.root = check_root_mode(root)
-        self.up_axis = "xyz"[up_axis_index(up_axis)]
+        auto_up = isinstance(up_axis, str) and up_axis.lower() == "auto"
+        self.up_axis = "y" if auto_up else "xyz"[up_axis_index(up_axis)]
         self.cm_per_unit = _check_cm_per_unit(cm_per_unit)
         self.shuffle, self.seed = bool(shuffle), seed
         self.representation = check_representation(representation)
@@ -150,6 +156,8 @@ class MotionSequence(keras.utils.PyDataset):
                                       workers=read_workers, joint_map=joint_map,
                                       min_shared=min_shared)
         st = self._store
+        if auto_up:
+            self.up_axis = _store_up_axis(st)
         self._rep = None
         self._arrays = st.arrays
         if self.representation != "global":
@@ -496,6 +504,68 @@ def _moving_root(store: MotionStore) -> int:
     if store.parents is None:
         return 0
     return LocalRepresentation(store.joint_names, store.parents).pelvis
+
+
+def _store_up_axis(store: MotionStore) -> str:
+    """``up_axis="auto"``: the axis most files stand along (detected from the skeleton, see
+    :func:`motionzoo.bvh.axes.common_up_axis`); files standing along another are turned into it,
+    in place and once per store, with a warning naming them. Without a skeleton: ``"y"``."""
+    if "up_axis" in store.derived:
+        return store.derived["up_axis"]
+    from motionzoo.bvh.axes import common_up_axis, rotate_positions, rotate_skeleton, up_rotation
+
+    axis = "y"
+    if store.parents is not None and store.arrays:
+        axis, found = common_up_axis(store.arrays, store.parents, store.joint_names)
+        axis = axis.lstrip("-")
+        turned = [i for i, a in enumerate(found) if a is not None and a != axis]
+        for i in turned:
+            R = up_rotation(found[i], axis)
+            store.arrays[i] = np.ascontiguousarray(rotate_positions(store.arrays[i], R), dtype=np.float32)
+            if i == 0 and store.skeleton is not None:
+                store.skeleton = rotate_skeleton(store.skeleton, R)
+        if turned:
+            store.derived.clear()
+            warnings.warn(f"up_axis='auto': {len(turned)} file(s) stand along another axis than the "
+                          f"{axis} most files stand along, and were turned to it: "
+                          + ", ".join(f"{Path(store.names[i]).name} ({found[i]})" for i in turned[:10])
+                          + (" ..." if len(turned) > 10 else ""), stacklevel=4)
+    store.derived["up_axis"] = axis
+    return axis
+
+
+def turn_up_axis(sequence: "MotionSequence", axis: str) -> None:
+    """Turn a global-position ``sequence`` (and its store) to stand along ``axis``, in place.
+
+    For evaluation data that stands along another axis than the model's: the positions are
+    rotated from ``sequence.up_axis`` to ``axis`` (quarter or half turns, exact).
+
+    Args:
+        sequence: a MotionSequence of global positions (``representation="global"``).
+        axis: ``"x"``, ``"y"`` or ``"z"``.
+
+    Example:
+        >>> turn_up_axis(test, model.conventions.up_axis)      # doctest: +SKIP
+    """
+    from motionzoo.bvh.axes import rotate_positions, rotate_skeleton, up_rotation
+
+    axis = "xyz"[up_axis_index(axis)]
+    if axis == sequence.up_axis:
+        return
+    if sequence.representation != "global":
+        raise ValueError(f"turn_up_axis: only global positions can be turned; this sequence holds "
+                         f"{sequence.representation!r} features")
+    R = up_rotation(sequence.up_axis, axis)
+    store = sequence._store
+    for i, arr in enumerate(store.arrays):
+        store.arrays[i] = np.ascontiguousarray(rotate_positions(arr, R), dtype=np.float32)
+    if store.skeleton is not None:
+        store.skeleton = rotate_skeleton(store.skeleton, R)
+    store.derived.clear()
+    store.derived["up_axis"] = axis
+    sequence._arrays = store.arrays
+    sequence.up_axis = axis
+    sequence._hmask = horizontal_mask(axis).astype(np.float32)
 
 
 def _local_features(store: MotionStore, up_axis: str,
