@@ -383,6 +383,10 @@ def _links(parents: np.ndarray, offsets: np.ndarray | None, moving: np.ndarray |
         extent = float(np.ptp(real.reshape(-1, 3), axis=0).max())
         varies = np.ptp(length, axis=0) > rtol * length.mean(0) + 1e-6 * extent
         if moving is not None:
+            # a static root above a joint with position channels is a placeholder whose child
+            # carries the world translation (Bandai-Namco), even where the seed stands still
+            static = np.ptp(real[:, anchor], axis=0).max(-1) <= 1e-6 * extent
+            varies |= (parents[anchor] < 0) & static
             varies &= moving[child]       # a child without position channels is a bone by its channels
         if not varies.all():
             child, anchor = child[~varies], anchor[~varies]
@@ -398,9 +402,10 @@ def drawn_links(skeleton: Any, seed: Any = None, *, offsets: Any = None,
       drawn through: its children are drawn to the nearest ancestor with a rest length (or a
       root), so the figure stays connected.
     - Translation links are left out: a link whose child carries position channels and whose
-      length changes over the seed frames by more than ``rtol`` (Bandai-Namco's static
-      ``joint_Root`` -> ``Hips`` carries the world translation; drawn, it is a line to the
-      world origin). A seed that stands still cannot show this, so its link stays drawn.
+      length changes over the seed frames by more than ``rtol``, or that hangs from a root
+      which stays put over the seed (Bandai-Namco's static ``joint_Root`` -> ``Hips`` carries
+      the world translation; drawn, it is a line to the world origin). With bare parents there
+      are no channels: a link whose length changes by more than ``rtol`` is left out.
 
     Args:
         skeleton: a :class:`motionzoo.bvh.Skeleton` (parents, rest offsets and channels), or

@@ -235,6 +235,8 @@ def test_seed_frames_draw_every_link_with_a_rest_length_on_every_family(bvh_dir,
     anim.draw(seed + 5)
     assert len(anim._views[0]["bones"].get_segments()) == len(expected)
     assert plots.drawn_links(sk, pos[:seed])[0].tolist() == anim.child.tolist()
+    # a seed that stands still: Bandai's static joint_Root -> Hips is still no bone
+    assert plots.drawn_links(sk, np.repeat(pos[:1], 30, axis=0))[0].tolist() == anim.child.tolist()
 
 
 def test_zero_length_links_are_drawn_through_to_the_nearest_ancestor_with_length():
