@@ -205,10 +205,19 @@ def test_fix_feet_holds_standing_feet_and_keeps_every_bone():
     # only the legs below the hip joints move
     np.testing.assert_array_equal(fixed[:, [0, 1, 5, 9, 10]], sliding[:, [0, 1, 5, 9, 10]])
     assert np.abs(fixed[:, [2, 3, 4, 6, 7, 8]] - sliding[:, [2, 3, 4, 6, 7, 8]]).max() > 1.0
-    # no pop: the lock fades out after lift-off, no ankle step is longer than the slide it undoes
-    # plus the original step
+    # the knees stay in the leg's plane, bent forward as in the pose
+    for hip, knee, ankle in ((1, 2, 3), (5, 6, 7)):
+        v = fixed[:, ankle] - fixed[:, hip]
+        forward = np.stack([-v[:, 1], v[:, 0], 0 * v[:, 0]], axis=-1) / np.linalg.norm(v, axis=-1)[:, None]
+        assert (((fixed[:, knee] - fixed[:, hip]) * forward).sum(-1) > 10).all()
+        np.testing.assert_allclose(fixed[:, knee, 2], fixed[:, hip, 2], atol=1e-9)
+    # no pop: the hold fades in and out over 3 frames (blend=round(0.1 * fps)), so the longest
+    # ankle step grows by 0.28 cm (5.93 -> 6.22); held and let go at once (blend=0) it jumps 8.69
+    longest = np.linalg.norm(np.diff(sliding[:, [3, 7]], axis=0), axis=-1).max()
     step = np.linalg.norm(np.diff(fixed[:, [3, 7]], axis=0), axis=-1).max()
-    assert step < np.linalg.norm(np.diff(sliding[:, [3, 7]], axis=0), axis=-1).max() + 0.5 * STANCE / 2
+    assert step < longest + 0.5
+    abrupt = fix_feet(sliding, PARENTS, NAMES, fps=FPS, reference=real, blend=0)
+    assert np.linalg.norm(np.diff(abrupt[:, [3, 7]], axis=0), axis=-1).max() > longest + 2.0
     # layout and dtype as given; kept frames untouched
     flat = fix_feet(sliding.reshape(150, -1).astype(np.float32), PARENTS, NAMES, fps=FPS, reference=real)
     assert flat.shape == (150, 33) and flat.dtype == np.float32
