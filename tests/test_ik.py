@@ -282,7 +282,13 @@ def test_generated_take_keeps_the_seeds_root_and_rest(tmp_path):
 
     model = motionzoo.load("lstm3_long_small")
     seed = read_bvh(preset_seed("lstm3_long_small"))
-    assert not np.allclose(model.conventions.skeleton.offsets[1], seed.skeleton.offsets[1])  # -452
+    # the preset's card holds the rig's rest (it held a frame's position, 0.85 93.98 -452.2) ...
+    np.testing.assert_array_equal(model.conventions.skeleton.offsets[1], [0, 93.9241, -3])
+    # ... and a training skeleton that holds a frame's position still writes the seed's rest
+    sk = model.conventions.skeleton
+    offsets = sk.offsets.copy()
+    offsets[1] = [0.847027, 93.984, -452.225]
+    model.conventions.skeleton = Skeleton(sk.names, sk.parents, offsets, sk.channels, sk.end_sites)
     out = motionzoo.generate(model, seed, 60, include_seed=True)
     assert np.abs(out.channels[:, 3:6]).max() <= 1e-6          # joint_Root does not turn
     np.testing.assert_array_equal(out.skeleton.offsets[1], seed.skeleton.offsets[1])  # 0 93.92 -3
