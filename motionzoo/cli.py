@@ -1,7 +1,8 @@
-"""The ``motionzoo`` command line: list, info, train, evaluate, generate, presets, demo.
+"""The ``motionzoo`` command line: list, info, train, evaluate, generate, presets, datasets, demo.
 
 Every command prints one clear line and exits non-zero on bad input, missing files or unwritable
-output, without a traceback (``MOTIONZOO_DEBUG=1`` shows it).
+output, without a traceback (``MOTIONZOO_DEBUG=1`` shows it). A long message is shortened in
+the middle, so its end, which says what to do, stays.
 """
 from __future__ import annotations
 
@@ -546,7 +547,9 @@ def _mapped_seed(args: argparse.Namespace) -> Any:
     from motionzoo.bvh import read_bvh
     from motionzoo.data.joint_map import map_motion
 
-    return map_motion(read_bvh(args.seed), spec, args.seed)
+    motion = read_bvh(args.seed)
+    mapped = map_motion(motion, spec, args.seed)
+    return args.seed if mapped is motion else mapped   # the path: messages name the file
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -583,6 +586,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         prepared = prepare_seed(model, _mapped_seed(args), start=args.start, up_axis=args.up)
     except ValueError as error:
         message = str(error).removeprefix("generate: ").replace("up_axis=", "--up ")
+        message = message.replace("seed Motion", args.seed)   # a --joint-map-renamed seed
         if "different skeleton" in message:
             message = message.replace("from the model's", f"from the model in {source}")
         raise CLIError(message.replace("start must be in", "use --start")) from None
@@ -598,7 +602,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
                    seed_frames=len(seed) if args.include_seed else 0,
                    skeleton=prepared.skeleton if gif else prepared.seed_skeleton, fps=fps,
                    cm_per_unit=conv.cm_per_unit, reference=prepared.reference(args.include_seed),
-                   views=args.view)
+                   views=args.view, up=conv.up_axis)
     if prepared.converted:
         print(f"the seed stands along {prepared.up_axis} (the model's up axis is "
               f"{prepared.model_up_axis}): generated in the model's axes, written back in the seed's")

@@ -553,7 +553,9 @@ def prepare_seed(model: Any, seed: Any, *, start: int = 0, up_axis: str = "auto"
             raise ValueError(
                 f"generate: {label} has a different skeleton from the model's: it lacks joints "
                 f"{missing[:5]}{' ...' if len(missing) > 5 else ''} (model: {skeleton.n_joints} "
-                f"joints, seed: {motion.skeleton.n_joints})")
+                f"joints, seed: {motion.skeleton.n_joints}). Where the seed names them otherwise, "
+                f"rename its joints first: motionzoo.data.joint_map.map_motion(seed, 'auto') "
+                f"(--joint-map auto), or a map of your own")
         positions = positions[:, [names.index(n) for n in skeleton.names]]
     if skeleton is not motion.skeleton:   # the model's hierarchy and bones, by joint name
         check_seed_skeleton(skeleton, motion.skeleton, f"generate: {label}", seed_positions=seed_positions)
