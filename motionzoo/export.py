@@ -31,7 +31,7 @@ GENERATED_FORMATS = (".bvh", ".gif", ".mp4", ".npz")
 def save_generated(path: str | os.PathLike, positions: np.ndarray, *, fps: float,
                    skeleton: Any = None, seed_frames: int = 0,
                    cm_per_unit: float | None = None, reference: Any = None,
-                   views: tuple[str, ...] = ("front", "side", "top")) -> Path:
+                   views: tuple[str, ...] = ("front", "side", "top"), up: str = "y") -> Path:
     """Write generated positions (F, 3J) in the format ``path``'s extension names.
 
     ``.bvh`` fits joint rotations to the positions on ``skeleton`` (``positions_to_bvh``),
@@ -49,6 +49,7 @@ def save_generated(path: str | os.PathLike, positions: np.ndarray, *, fps: float
         seed_frames: how many leading frames are seed rather than generated.
         cm_per_unit: centimetres per position unit, recorded in a ``.npz`` when given.
         views: the views of a ``.gif``/``.mp4`` (any of :data:`motionzoo.plots.VIEWS`).
+        up: the positions' vertical axis, for a ``.gif``/``.mp4``.
         reference: for ``.bvh``, a ``Motion`` (the seed) whose rotations are kept where the
             positions leave them open and whose rest OFFSET joints that carry their own
             translation get (see :func:`motionzoo.bvh.ik.positions_to_bvh`).
@@ -82,7 +83,8 @@ def save_generated(path: str | os.PathLike, positions: np.ndarray, *, fps: float
     elif suffix in VIDEO_FORMATS:
         if skeleton is None:
             raise ValueError("this run has no skeleton; write .npz instead")
-        animate_skeleton(positions, skeleton, path, seed_frames=seed_frames, fps=fps, views=views)
+        animate_skeleton(positions, skeleton, path, seed_frames=seed_frames, fps=fps, views=views,
+                         up=up)
     else:
         save_npz(path, positions, fps=fps, joint_names=getattr(skeleton, "names", None),
                  parents=getattr(skeleton, "parents", None), seed_frames=seed_frames,
