@@ -186,14 +186,16 @@ def resolve_bones(bones: Any, data: _Data, what: str = "bones") -> tuple[np.ndar
 
 def _resolve_feet(feet: Any, data: _Data) -> Any:
     """The rig's foot joints (``motionzoo.feet.Feet``) for the foot columns, or None for none."""
-    from motionzoo.feet import FootError, find_feet
+    from motionzoo.feet import FootError, contact_thresholds, find_feet
 
     if feet is None or feet is False:
         return None
     if isinstance(feet, str) and feet == "auto":
         try:
-            return find_feet(data.joint_names, data.parents)
-        except FootError:           # no names or no foot joints: no foot columns
+            found = find_feet(data.joint_names, data.parents)
+            contact_thresholds(data.seed[:1], data.parents, fps=data.fps, feet=found)   # legs, 2 frames
+            return found
+        except FootError:           # no names, no foot joints, no leg above them: no foot columns
             return None
     return find_feet(data.joint_names, data.parents, feet)
 

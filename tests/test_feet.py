@@ -329,6 +329,13 @@ def test_evaluation_table_has_foot_columns_beside_ijv():
     none = evaluate_models({"slide": model}, (seed, truth, PARENTS, [f"j{i}" for i in range(11)]), n_frames=5,
                            n_seeds=2, mode="window", fps=FPS, verbose=0)
     assert "foot_skate" not in none.columns and none.settings["feet"] is None
+    legless = ["Hips"] + [f"j{i}" for i in range(1, 9)] + ["LeftFoot", "Head"]   # a 'foot' on the hips
+    none = evaluate_models({"slide": model}, (seed, truth, PARENTS, legless), n_frames=5, n_seeds=2,
+                           mode="window", fps=FPS, verbose=0)
+    assert "foot_skate" not in none.columns and none.settings["feet"] is None
+    with pytest.raises(FootError, match="'LeftHeel' is not a joint"):
+        evaluate_models({"slide": model}, (seed, truth, PARENTS, NAMES), n_frames=5, n_seeds=2,
+                        mode="window", fps=FPS, verbose=0, feet=["LeftHeel"])
     off = evaluate_models({"slide": model}, (seed, truth, PARENTS, NAMES), n_frames=5, n_seeds=2,
                           mode="window", fps=FPS, verbose=0, feet=None)
     assert "foot_skate" not in off.columns
