@@ -52,6 +52,7 @@ Example:
 from __future__ import annotations
 
 import csv
+import glob
 import hashlib
 import io
 import json
@@ -453,14 +454,15 @@ class _Place:
         if not overwrite or not any(os.path.lexists(directory / n)
                                     for n in (*_RUN_FILES, SYNTHETIC_DATA)):
             return cls(directory)
-        for stale in (*directory.parent.glob(f".{directory.name}.new-*"),
-                      *directory.parent.glob(f".{directory.name}.old-*"),
-                      *directory.glob(".new-run-*"), *directory.glob(".old-run-*")):
+        real = directory.resolve()   # "." and "runs/x/.." have a name and a parent too
+        name = glob.escape(real.name)
+        for stale in (*real.parent.glob(f".{name}.new-*"), *real.parent.glob(f".{name}.old-*"),
+                      *real.glob(".new-run-*"), *real.glob(".old-run-*")):
             # a killed earlier overwrite: this process holds the directory's lock, so no one
             # else is staging into it
             shutil.rmtree(stale, ignore_errors=True)
-        for staging in (directory.parent / f".{directory.name}.new-{os.getpid()}",
-                        directory / f".new-run-{os.getpid()}"):
+        for staging in (real.parent / f".{real.name}.new-{os.getpid()}",
+                        real / f".new-run-{os.getpid()}"):
             try:
                 staging.mkdir()
                 return cls(directory, staging)

@@ -500,3 +500,22 @@ def test_evaluate_refuses_a_preset_on_its_own_training_takes(bvh_dir, tmp_path, 
                  str(tmp_path / "e"), "--n-frames", "3", "--n-seeds", "1"]) == 1
     err = capsys.readouterr().err
     assert f"preset lstm3_small trained on 1 of the 1 file of the --data files ({take.name} " in err
+
+
+def test_a_run_without_splits_json_gets_it_derived_and_written_on_resume(run_copy, capsys):
+    recorded = json.loads((run_copy / "splits.json").read_text())
+    (run_copy / "splits.json").unlink()   # a run trained before splits were recorded
+    derived = training.read_splits(run_copy)
+    assert derived["derived"].startswith("splits.json was not written by this run's training")
+    assert {k: derived[k] for k in ("train", "val", "test")} == \
+        {k: recorded[k] for k in ("train", "val", "test")}
+    assert main(["info", str(run_copy)]) == 0 and "derived from its data" in capsys.readouterr().out
+    train_run("lstm1_small", run_copy, resume=True, epochs=4, patience=10, verbose=0)
+    assert json.loads((run_copy / "splits.json").read_text()) == recorded
+
+
+def test_overwrite_of_the_current_directory(run_copy, monkeypatch):
+    monkeypatch.chdir(run_copy)
+    train_run("lstm1_small", ".", synthetic=True, overwrite=True, epochs=1, overrides=TINY,
+              quality_seeds=0, verbose=0)
+    assert _epochs(run_copy) == [0] and _staging_left(run_copy) == []
