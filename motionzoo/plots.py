@@ -556,11 +556,13 @@ class SkeletonAnimation:
     """A skeleton animation built once and redrawn frame by frame (its artists reused).
 
     Seed frames are blue, generated frames green. Each view follows the character: the
-    ``front`` and ``side`` views (orthographic, looking along the two ground axes) show a
-    ground plane estimated from the feet (:func:`ground_height`) with marks every grid step,
-    and the root's travelled path; the ``top`` view shows the root's whole path (dotted), the
-    travelled part solid and the character on it, over a floor grid, at the character's scale;
-    ``3d`` is a perspective view over the floor grid. Links come from the skeleton and the seed
+    ``front`` and ``side`` views (orthographic, at the character's front and its right side:
+    its facing over the seed, from its left/right joint names; the data's first ground axis
+    without names or with ``face=False``) show a ground plane estimated from the feet
+    (:func:`ground_height`) with marks every grid step, and the root's travelled path; the
+    ``top`` view shows the root's whole path (dotted), the travelled part solid and the
+    character on it, over a floor grid, at the character's scale; ``3d`` is a perspective view
+    over the floor grid. Links come from the skeleton and the seed
     frames (:func:`drawn_links`). Frames are shown at the motion's own rate up to ``max_fps``
     (every ``stride``-th frame beyond it, said on the figure), so it plays in real time.
 
@@ -578,6 +580,7 @@ class SkeletonAnimation:
         size: inches per view.
         dpi: resolution.
         title: figure title; the frame counter follows it.
+        face: turn the views to the character's facing over the seed (else the data's axes).
 
     Attributes:
         figure: the matplotlib Figure.
@@ -585,6 +588,8 @@ class SkeletonAnimation:
         stride: ``frames`` step; ``rate``: frames shown per second (``fps / stride``).
         note: the Text saying the rate (and the subsampling, if any).
         child, drawn_to: the links drawn (:func:`drawn_links`); ``ground``: the floor height.
+        facing: (3, 3) rotation, columns the character's left, up and facing directions in the
+            data's axes (the views show ``positions @ facing``).
 
     Example:
         >>> anim = SkeletonAnimation(motion, skeleton, seed_frames=60, fps=120)   # doctest: +SKIP
@@ -905,7 +910,7 @@ def animate_skeleton(positions: np.ndarray, parents: Any, path: str | os.PathLik
                      seed_frames: int = 0, fps: float = 30, views: Sequence[str] = ("front", "side", "top"),
                      *, offsets: Any = None, up: str = "y", max_fps: float = 30.0,
                      max_frames: int | None = 2000, size: float = 3.0, dpi: int = 72,
-                     title: str | None = None) -> Path:
+                     title: str | None = None, face: bool = True) -> Path:
     """Animate a skeleton to a GIF or MP4: seed frames in blue, generated frames in green.
 
     See :class:`SkeletonAnimation` for what the views show. The links drawn come from the
@@ -931,6 +936,7 @@ def animate_skeleton(positions: np.ndarray, parents: Any, path: str | os.PathLik
         size: inches per view.
         dpi: resolution.
         title: figure title; the frame counter follows it.
+        face: turn the views to the character's facing over the seed (else the data's axes).
 
     Returns:
         The path written. It has ``len(range(0, F, stride))`` frames.
@@ -945,7 +951,8 @@ def animate_skeleton(positions: np.ndarray, parents: Any, path: str | os.PathLik
                          f"{path.suffix.lower() or 'no extension'!r}")
     anim = SkeletonAnimation(positions, parents, seed_frames, fps, views, offsets=offsets, up=up,
                              max_fps=min(max_fps, _GIF_MAX_FPS) if path.suffix.lower() == ".gif" else max_fps,
-                             max_frames=max_frames, size=size, dpi=dpi, title=title, path=path)
+                             max_frames=max_frames, size=size, dpi=dpi, title=title, face=face,
+                             path=path)
     return anim.save(path)
 
 

@@ -370,7 +370,7 @@ def test_3d_view_is_a_perspective_view(tmp_path):
 
 
 @pytest.mark.slow
-def test_cli_generate_view_3d_writes_a_gif_and_a_bad_view_names_the_choices(tmp_path, capsys):
+def test_cli_generate_view_3d_gif_mp4_and_a_bad_view_names_the_choices(tmp_path, capsys):
     from motionzoo.cli import main
 
     out = tmp_path / "x.gif"
@@ -378,6 +378,15 @@ def test_cli_generate_view_3d_writes_a_gif_and_a_bad_view_names_the_choices(tmp_
                  "--view", "3d"]) == 0
     frames, _ = _gif_frames(out)
     assert len(frames) == 65 and _count(frames[0], BLUE) > 10
+    video = tmp_path / "x.mp4"
+    rc = main(["generate", "--preset", "lstm3_long_small", "--frames", "5", "--out", str(video)])
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        assert rc == 1 and not video.exists()
+        assert "needs imageio-ffmpeg: pip install 'motionzoo[video]'" in capsys.readouterr().err
+    else:
+        assert rc == 0 and imageio_ffmpeg.count_frames_and_secs(str(video))[0] == 65
     with pytest.raises(SystemExit) as exit_info:
         main(["generate", "--preset", "lstm3_long_small", "--out", str(tmp_path / "y.gif"),
               "--view", "front,back"])
