@@ -393,3 +393,22 @@ def test_cli_generate_view_3d_gif_mp4_and_a_bad_view_names_the_choices(tmp_path,
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert "argument --view: expected one or more of front, side, top, 3d" in err and "'front,back'" in err
+
+
+def test_front_view_faces_the_character_whatever_its_heading(bvh_dir):
+    """The synthetic demo walks at 45 degrees: its front and side views were the same picture."""
+    motion = motionzoo.read_bvh(bvh_dir / "cmu_fairmotion" / "01_01.bvh")
+    pos = motion.positions()[:200]
+    a = np.radians(60)
+    turn = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    straight = plots.SkeletonAnimation(pos, motion.skeleton, seed_frames=100, fps=motion.fps)
+    turned = plots.SkeletonAnimation(pos @ turn.T, motion.skeleton, seed_frames=100, fps=motion.fps)
+    np.testing.assert_allclose(turned.facing, turn @ straight.facing, atol=1e-9)
+    np.testing.assert_allclose(turned.positions, straight.positions, atol=1e-6)   # the same pictures
+    left = straight.facing[:, 0]
+    names = motion.skeleton.names
+    hips = pos[:100, names.index("LeftUpLeg")] - pos[:100, names.index("RightUpLeg")]
+    assert (hips @ left).mean() > 0.9 * np.linalg.norm(hips, axis=1).mean()      # its left is +x on screen
+    data_axes = plots.SkeletonAnimation(pos @ turn.T, motion.skeleton, seed_frames=100, fps=motion.fps,
+                                        face=False)
+    np.testing.assert_allclose(data_axes.facing, np.eye(3))
