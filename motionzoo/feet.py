@@ -36,6 +36,14 @@ Metrics (``scale`` multiplies lengths, e.g. cm per unit):
 - :func:`ground_penetration`: per frame, how far the lowest foot joint is below the ground
   (0 when above); the mean over frames (cm) and the share of frames below.
 
+Foot locking (:func:`fix_feet`; ``generate(..., fix_feet=True)``, ``motionzoo generate
+--fix-feet``): each ankle in contact is held at one horizontal place per contact run with
+two-bone leg IK (hip fixed, bone lengths exact, knee bent as in the pose), toes in contact are
+turned about the ankle, holds fade in and out over ``blend`` frames. Only knees, ankles and toes
+move and no bone changes length, so IJV is unchanged. On the ``lstm3_long_small`` preset's
+held-out takes it takes foot skate from 0.62 to 0.23 cm per contact frame (real data: 0.22;
+``benchmarks/foot_skate.py``).
+
 Thresholds estimated from generated motion would move with its errors: estimate them from real
 frames (``reference=``, e.g. the seed) and apply them to the generated ones, as
 :func:`motionzoo.evaluation.evaluate_models` does per seed.
