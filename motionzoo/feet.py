@@ -71,7 +71,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from motionzoo.layout import to_joints
+from motionzoo.layout import check_parents, to_joints
 
 __all__ = ["Feet", "FootError", "ContactThresholds", "find_feet", "up_index", "contact_thresholds",
            "detect_contacts", "foot_skate", "ground_penetration", "fix_feet", "foot_scores",
@@ -147,9 +147,7 @@ def up_index(up: Any) -> int:
 
 
 def _parents(parents: Any) -> np.ndarray:
-    from motionzoo.metrics import _parents_array
-
-    return _parents_array(np.asarray(parents))
+    return check_parents(np.asarray(parents))
 
 
 def _foot_word(name: str) -> bool:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["to_features", "to_joints"]
+__all__ = ["check_parents", "to_features", "to_joints"]
 
 
 def to_joints(frames: Any, n_joints: int | None = None, *, name: str = "frames") -> Any:
@@ -65,3 +65,30 @@ def to_features(positions: Any, *, name: str = "positions") -> Any:
     if len(shape) < 2 or shape[-1] != 3:
         raise ValueError(f"{name}: expected (..., J, 3) joint positions, found shape {shape}")
     return positions.reshape(shape[:-2] + (shape[-2] * 3,))
+
+
+def check_parents(parents: Any) -> Any:
+    """``parents`` as a 1-D ``intp`` array, checked: -1 for a root, else an index of another joint.
+
+    Raises:
+        ValueError: naming the first bad entry, what was expected and what was found.
+
+    Example:
+        >>> check_parents([-1, 0, 1]).tolist()
+        [-1, 0, 1]
+    """
+    import numpy as np
+
+    parents = np.asarray(parents)
+    if parents.ndim != 1 or parents.size == 0 or not np.issubdtype(parents.dtype, np.integer):
+        raise ValueError(
+            f"parents: expected a non-empty 1-D integer array (-1 for a root), found "
+            f"shape {parents.shape} dtype {parents.dtype}")
+    n = parents.size
+    bad = (parents < -1) | (parents >= n) | (parents == np.arange(n))
+    if bad.any():
+        j = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"parents[{j}]: expected -1 or a joint index in [0, {n}) other than {j}, "
+            f"found {int(parents[j])}")
+    return parents.astype(np.intp)

@@ -71,7 +71,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from motionzoo.layout import to_features, to_joints
+from motionzoo.layout import check_parents, to_features, to_joints
 
 __all__ = ["ijv", "mid", "energy", "bone_joints", "bone_lengths", "rigid_links",
            "rigid_links_from_skeleton", "position_error", "retention", "mean_step",
@@ -91,20 +91,7 @@ def check_scale(scale: Any, where: str, name: str = "scale") -> float:
     return value
 
 
-def _parents_array(parents) -> np.ndarray:
-    parents = np.asarray(parents)
-    if parents.ndim != 1 or parents.size == 0 or not np.issubdtype(parents.dtype, np.integer):
-        raise ValueError(
-            f"parents: expected a non-empty 1-D integer array (-1 for a root), found "
-            f"shape {parents.shape} dtype {parents.dtype}")
-    n = parents.size
-    bad = (parents < -1) | (parents >= n) | (parents == np.arange(n))
-    if bad.any():
-        j = int(np.flatnonzero(bad)[0])
-        raise ValueError(
-            f"parents[{j}]: expected -1 or a joint index in [0, {n}) other than {j}, "
-            f"found {int(parents[j])}")
-    return parents.astype(np.intp)
+_parents_array = check_parents   # the checks every metric runs on ``parents``
 
 
 def _bones_mask(parents: np.ndarray, bones, name: str = "bones") -> np.ndarray:
