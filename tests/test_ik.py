@@ -217,6 +217,8 @@ def test_round_trip_with_reference_keeps_every_rotation(bvh_dir, tmp_path, rel):
     assert np.abs(back.positions() - pos).max() / _extent(pos) <= 1e-5
     worst = _angle_deg(_local_rotations(back), _local_rotations(motion)).max()
     assert worst < 1e-3, f"{rel}: a local rotation is {worst:.3g} degrees off the file's"
+    # and on the file's own Euler branch: the channels come back as the file has them
+    np.testing.assert_allclose(back.channels, motion.channels, atol=1e-4, rtol=0)
 
 
 def test_single_child_keeps_the_reference_twist():

@@ -17,10 +17,10 @@ joint rotations on a skeleton. For each joint, in file order (parents first):
   ``joint_Root``) says nothing about its parent's rotation, whatever its OFFSET says.
   A joint left with no such child (a leaf, or ``joint_Root``) keeps the local rotation
   of the ``reference`` motion (frame by frame; frames past the reference's end keep its
-  last frame), or the rest pose (0) without one. A child *carries translation* when, in
-  the reference, its local translation differs from its OFFSET; without a reference,
-  when it is the only child of a root, or when its distance to the parent departs from
-  its rest length by more than 5% of the figure's extent.
+  last frame), or the rest pose (0) without one. A child *carries translation* when it is
+  the only child of a root, or when, in the reference, its local translation differs from
+  its OFFSET; without a reference, when its distance to the parent departs from its rest
+  length by more than 5% of the figure's extent.
 - its **local rotation** ``parent_global^T @ global`` is written as Euler angles in
   the joint's own channel order (unwrapped over frames, so no 360-degree jumps);
 - joints with position channels (the root; every joint of the Bandai-Namco files)
@@ -199,7 +199,10 @@ class _Reference:
             p = int(rsk.parents[j])
             glob[j] = local if p < 0 else glob[p] @ local
         self.glob = glob
+        self.channels, self.layout = chans, lay
+        self.orders = ["".join("XYZ"[a] for a in lay["rot_perm"][j]) for j in range(n_ref)]
         self.pos = reference.positions()                         # (Fr, Jr, 3)
+        self._parents_ref = np.asarray(rsk.parents)
         lookup = {n: i for i, n in enumerate(rsk.names)}
         self.index = [lookup.get(n, -1) for n in skeleton.names]
         self.parents = np.asarray(skeleton.parents)
@@ -232,6 +235,20 @@ class _Reference:
         d[n < _EPS] = fallback
         return d[self.frames]
 
+    def angles(self, j: int, order: str) -> np.ndarray | None:
+        """(Fr, 3) the reference's Euler angles of written joint j in ``order`` (None if it has
+        another order or another parent)."""
+        r = self.index[j]
+        p = int(self.parents[j])
+        rp = int(self._ref_parent(r))
+        if r < 0 or self.orders[r] != order or (p >= 0 and self.index[p] != rp) or (p < 0 and rp >= 0):
+            return None
+        cols = self.layout["rot_index"][r]
+        return np.where(cols >= 0, self.channels[:, np.maximum(cols, 0)], 0.0)
+
+    def _ref_parent(self, r: int) -> int:
+        return -1 if r < 0 else int(self._parents_ref[r])
+
     def translation(self, j: int) -> np.ndarray | None:
         """(Fr, 3) local translation of written joint j in the reference (None if unknown)."""
         if not self.has(j):
@@ -244,10 +261,10 @@ class _Reference:
 def translation_carriers(skeleton: Any, positions: Any = None, reference: Any = None) -> list[str]:
     """Joints whose position channels carry their own translation, so they fix no parent rotation.
 
-    A joint with position channels is a carrier when, in ``reference``, its local translation
-    differs from its OFFSET (by more than 1e-6 of the reference's extent, 1e-5 units at least);
-    without a reference, when it is the only child of a root (a static root frame above the
-    hips, as Bandai-Namco's ``joint_Root``), or when in ``positions`` its distance to its parent
+    A joint with position channels is a carrier when it is the only child of a root (a static
+    root frame above the hips, as Bandai-Namco's ``joint_Root``), or when, in ``reference``, its
+    local translation differs from its OFFSET (by more than 1e-6 of the reference's extent, 1e-5
+    units at least); without a reference, when in ``positions`` its distance to its parent
     departs from its rest length by more than 5% of the figure's extent.
 
     Args:
@@ -280,14 +297,13 @@ def _carriers(skeleton: Any, pos: np.ndarray | None, ref: _Reference | None) -> 
         p = int(parents[j])
         if p < 0 or not _has_positions(skeleton, j):
             continue
-        if ref is not None and ref.has(j):
+        if parents[p] < 0 and len(children[p]) == 1:
+            out.add(j)          # a static root frame above the hips (with or without a reference)
+        elif ref is not None and ref.has(j):
             t = ref.translation(j)
             tol = max(1e-6 * ref.extent, 1e-5)
             if float(np.abs(t - offsets[j]).max()) > tol:
                 out.add(j)
-            continue
-        if parents[p] < 0 and len(children[p]) == 1:
-            out.add(j)
         elif extent is not None:
             length = np.linalg.norm(pos[:, j] - pos[:, p], axis=-1)
             if float(np.abs(length - np.linalg.norm(offsets[j])).max()) > 0.05 * extent:
@@ -376,7 +392,8 @@ def positions_to_channels(positions: Any, skeleton: Any, reference: Any = None) 
 
         if n_rot:
             order = "".join("XYZ"[a] for a in rot_perm[j])
-            angles = np.unwrap(matrix_to_euler(parent_t @ glob[j], order), period=360.0, axis=0)
+            angles = _continuous(matrix_to_euler(parent_t @ glob[j], order),
+                                 None if ref is None else ref.angles(j, order))
             keep = rot_cols >= 0
             out[:, rot_cols[keep]] = angles[:, keep]
             if n_rot < 3:
@@ -389,6 +406,27 @@ def positions_to_channels(positions: Any, skeleton: Any, reference: Any = None) 
             t = np.einsum("fij,fj->fi", parent_t, delta) if p >= 0 else delta
             keep = pos_cols >= 0
             out[:, pos_cols[keep]] = t[:, keep]
+    return out
+
+
+def _continuous(angles: np.ndarray, ref_angles: np.ndarray | None) -> np.ndarray:
+    """Euler angles (F, 3) free of 360-degree jumps: on the reference's branch (each angle within
+    180 degrees of the reference's, so a round trip writes the file's own values) for the frames
+    it covers, and unwrapped from there on."""
+    if ref_angles is None:
+        return np.unwrap(angles, period=360.0, axis=0)
+    n = min(len(angles), len(ref_angles))
+    out = angles.copy()
+    ref = ref_angles[:n]
+    near = ref + (angles[:n] - ref + 180.0) % 360.0 - 180.0
+    # the same rotation as (a + 180, 180 - b, c + 180): take whichever lies nearer the reference's
+    other = angles[:n] + np.array([180.0, 0.0, 180.0])
+    other[:, 1] = 180.0 - angles[:n, 1]
+    other = ref + (other - ref + 180.0) % 360.0 - 180.0
+    pick = np.abs(other - ref).sum(axis=1) < np.abs(near - ref).sum(axis=1)
+    out[:n] = np.where(pick[:, None], other, near)
+    if len(out) > n:
+        out[n - 1:] = np.unwrap(out[n - 1:], period=360.0, axis=0)
     return out
 
 
