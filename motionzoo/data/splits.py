@@ -100,28 +100,44 @@ def _file_rank(n_files: int, seed: int) -> np.ndarray:
 
 
 def _held_out_order(counts: np.ndarray, rank: np.ndarray) -> np.ndarray:
-    """Files with windows in the order the held-out parts take them: from the end of the random
-    order, except that a file with more than half of all windows comes last (holding it out
-    would leave training the smaller half)."""
+    """Files with windows from the end of the random order (where the held-out parts start)."""
     files = np.argsort(rank)[::-1]
-    files = files[counts[files] > 0]
-    big = counts[files] * 2 > counts.sum()
-    return np.concatenate([files[~big], files[big]])
+    return files[counts[files] > 0]
+
+
+def _pick(files: list, counts: np.ndarray, need: int, budget: int) -> list:
+    """Files for one held-out part, in ``files``' order, until it has ``need`` windows: a file
+    that would take the held-out parts past ``budget`` windows is passed over (it trains),
+    unless the part cannot be filled otherwise."""
+    taken, total = [], 0
+    for f in files:
+        if total >= need:
+            break
+        if counts[f] <= budget - total:
+            taken.append(f)
+            total += int(counts[f])
+    for f in files:   # not filled within the budget: the order's next files, as they come
+        if total >= need:
+            break
+        if f not in taken:
+            taken.append(f)
+            total += int(counts[f])
+    return taken
 
 
 def _by_file(fi: np.ndarray, rank: np.ndarray, n_val: int,
              n_test: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(train, val, test) window indices: whole files from the end of the random ``rank``
-    order go to test, then to validation, until each has ``n_test`` / ``n_val`` windows."""
+    order go to test, then to validation, until each has ``n_test`` / ``n_val`` windows,
+    passing over files that would leave training less than half of the windows while others
+    can fill the part."""
     counts = np.bincount(fi, minlength=len(rank))
-    files = _held_out_order(counts, rank)
-    cum = np.cumsum(counts[files])
-    n_test_files = int(np.searchsorted(cum, n_test)) + 1 if n_test else 0
-    cum_v = np.cumsum(counts[files[n_test_files:]])
-    n_val_files = int(np.searchsorted(cum_v, n_val)) + 1 if n_val else 0
-    test_files = files[:n_test_files]
-    val_files = files[n_test_files:n_test_files + n_val_files]
-    train_files = files[n_test_files + n_val_files:]
+    files = [int(f) for f in _held_out_order(counts, rank)]
+    half = int(counts.sum()) // 2
+    test_files = _pick(files, counts, n_test, half) if n_test else []
+    rest = [f for f in files if f not in test_files]
+    val_files = _pick(rest, counts, n_val, half - int(counts[test_files].sum())) if n_val else []
+    train_files = [f for f in rest if f not in val_files]
     if len(train_files) == 0:
         raise ValueError(f"splitting {len(files)} files by file leaves none for training "
                          f"(val needs {n_val} windows, test {n_test}); use smaller parts or by='window'")
@@ -144,7 +160,9 @@ def split(source_or_sequence: Any, *, val: float | int = 500, test: float | int 
       or target) with a validation or test window are dropped, so no held-out
       window contains a frame any training window contains.
     - ``by="file"``: whole files go to test, then to validation, until each
-      has at least the wanted number of windows.
+      has at least the wanted number of windows. A file that would leave
+      training less than half of all windows is passed over (it trains) while
+      other files can fill the part.
 
     The normaliser is fitted on the training windows only and shared by the
     validation and test sets, which are not shuffled. The training set shuffles
@@ -244,8 +262,8 @@ def default_parts(lengths: Any, window: int, step: int, *, by: str = "window",
       each.
     - ``by="file"``: the same, unless whole files of that size would leave less than half the
       windows (or no file) for training; then one file each for validation and test (the
-      window counts of the two files :func:`split` takes first; a file holding more than half
-      of all windows is taken last).
+      smallest file's window count: :func:`split` then takes the first file of its order that
+      keeps half the windows for training).
 
     Args:
         lengths: frames per file (files shorter than ``window + 1`` make no window).
@@ -286,7 +304,8 @@ def default_parts(lengths: Any, window: int, step: int, *, by: str = "window",
             return val, test
     except ValueError:   # no file left for training
         pass
-    return int(counts[files[1]]), int(counts[files[0]])
+    smallest = int(counts[files].min())   # one file each: the first that fits the budget
+    return smallest, smallest
 
 
 def split_record(parts: Mapping[str, Any], *, labels: Mapping[str, str] | None = None,
