@@ -64,11 +64,11 @@ def test_undetectable_axis_says_which_option(bvh_dir):
     assert resolve_up_axis("z", tilted, sk.parents) == "z"          # said, not detected
 
 
-def _zup_copy(bvh_dir, tmp_path):
-    """The Bandai take as Blender exports it: rotated to Z-up, offsets and all."""
+def _zup_copy(bvh_dir, tmp_path, axis="z"):
+    """The Bandai take as Blender exports it: rotated to Z-up (or another axis), offsets and all."""
     motion = read_bvh(bvh_dir / BANDAI)
-    R = up_rotation("y", "z")
-    path = tmp_path / "walk_zup.bvh"
+    R = up_rotation("y", axis)
+    path = tmp_path / f"walk_{axis}up.bvh"
     positions_to_bvh(rotate_positions(motion.positions(), R), rotate_skeleton(motion.skeleton, R), path,
                      frame_time=motion.frame_time, reference=False)
     return path
@@ -80,22 +80,24 @@ def _hips_steps(motion, seed_frames):
     return hips, step[seed_frames - 1], np.median(step[:seed_frames - 1]), np.median(step[seed_frames:])
 
 
-def test_zup_seed_stays_upright_with_no_jump(bvh_dir, tmp_path):
+@pytest.mark.parametrize("axis", ["z", "x"])
+def test_zup_seed_stays_upright_with_no_jump(bvh_dir, tmp_path, axis):
     import motionzoo
     from motionzoo.synthesis import prepare_seed
 
     model = motionzoo.load("lstm3_long_small")
-    path = _zup_copy(bvh_dir, tmp_path)
+    path = _zup_copy(bvh_dir, tmp_path, axis)
     sw = prepare_seed(model, path)
-    assert (sw.up_axis, sw.model_up_axis, sw.converted) == ("z", "y", True)
+    assert (sw.up_axis, sw.model_up_axis, sw.converted) == (axis, "y", True)
     T = len(sw.frames)
     out = motionzoo.generate(model, path, 200, include_seed=True)
     assert out.n_frames == T + 200
     hips, jump, seed_step, gen_step = _hips_steps(out, T)
     # upright in the seed's axes (z up) from the first seed frame to the last generated one
-    assert detect_up_axis(out.positions()[:T], out.skeleton.parents)[0] == "z"
-    assert detect_up_axis(out.positions()[T:], out.skeleton.parents)[0] == "z"
-    assert 80 < hips[:, 2].min() and hips[:, 2].max() < 105
+    assert detect_up_axis(out.positions()[:T], out.skeleton.parents)[0] == axis
+    assert detect_up_axis(out.positions()[T:], out.skeleton.parents)[0] == axis
+    up = "xyz".index(axis)
+    assert 80 < hips[:, up].min() and hips[:, up].max() < 105
     # no jump at the boundary: one step like the steps around it (before: about 62 cm)
     assert jump < 3 * max(seed_step, gen_step), (jump, seed_step, gen_step)
     # the seed frames come back as the file has them, and joint_Root keeps its (zero) rotation
