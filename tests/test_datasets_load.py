@@ -418,3 +418,109 @@ def test_read_workers_in_sequence_and_split(bvh_dir):
                                   read_workers=2, seed=0)
     ref, _, _ = motionzoo.split(files, val=0.2, test=0, window=10, step=5, cache_dir=False, seed=0)
     assert np.array_equal(train[0][0], ref[0][0])
+
+
+# ------------------------------------------------------- hostile servers and registries (issue 21 #4, #17)
+@pytest.fixture
+def stalling_server():
+    """Accepts connections on 127.0.0.1, sends a header and 10 bytes, then stalls (never closes)."""
+    import socket
+
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    sock.listen(4)
+    stop = threading.Event()
+    held = []
+
+    def serve() -> None:
+        sock.settimeout(0.1)
+        while not stop.is_set():
+            try:
+                conn, _ = sock.accept()
+            except OSError:
+                continue
+            held.append(conn)
+            conn.recv(4096)
+            conn.sendall(b"HTTP/1.0 200 OK\r\nContent-Length: 1000\r\n\r\n" + b"x" * 10)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    yield f"http://127.0.0.1:{sock.getsockname()[1]}"
+    stop.set()
+    thread.join(2)
+    for conn in held:
+        conn.close()
+    sock.close()
+
+
+def test_a_stalling_server_times_out_naming_the_url_and_the_bytes(stalling_server, use_registry, tmp_path):
+    import time
+
+    url = f"{stalling_server}/a.bvh"
+    use_registry(_corpus("stall", (RemoteFile(url, "a.bvh", "0" * 64, 1000),)))
+    began = time.monotonic()
+    with pytest.raises(DownloadError) as info:
+        load("stall", cache_dir=tmp_path, timeout=0.5, verbose=0)
+    assert time.monotonic() - began < 10
+    message = str(info.value)
+    assert f"download from {url} failed after 10 bytes of 1,000: no data for 0.5 s" in message
+    assert "MOTIONZOO_DOWNLOAD_TIMEOUT" in message
+    assert not [p for p in _files_under(tmp_path) if p.name.endswith(".part")]
+
+
+def test_the_timeout_comes_from_the_environment_and_is_checked(stalling_server, use_registry, tmp_path,
+                                                               monkeypatch):
+    use_registry(_corpus("stall", (RemoteFile(f"{stalling_server}/a.bvh", "a.bvh", "0" * 64, 1000),)))
+    monkeypatch.setenv("MOTIONZOO_DOWNLOAD_TIMEOUT", "0.3")
+    with pytest.raises(DownloadError, match="no data for 0.3 s"):
+        load("stall", cache_dir=tmp_path, verbose=0)
+    monkeypatch.setenv("MOTIONZOO_DOWNLOAD_TIMEOUT", "soon")
+    with pytest.raises(ValueError, match="timeout must be a positive number of seconds, found 'soon'"):
+        load("stall", cache_dir=tmp_path, verbose=0)
+
+
+@pytest.mark.parametrize("announce", [True, False], ids=["content_length", "streamed"])
+def test_a_response_larger_than_registered_is_stopped_at_the_registered_size(server, use_registry, tmp_path,
+                                                                             announce, monkeypatch):
+    handler, base = server
+    big = b"y" * 3_000_000
+    handler.files["/big.bvh"] = big
+    if not announce:   # no Content-Length: the body is read until the size is passed
+        monkeypatch.setattr(handler, "send_header", lambda self, k, v: None if k == "Content-Length"
+                            else http.server.BaseHTTPRequestHandler.send_header(self, k, v))
+    use_registry(_corpus("big", (RemoteFile(f"{base}/big.bvh", "big.bvh", _sha(big[:1000]), 1000),)))
+    with pytest.raises(DownloadError) as info:
+        load("big", cache_dir=tmp_path, verbose=0)
+    message = str(info.value)
+    if announce:
+        assert "the server announced 3,000,000 bytes (Content-Length) for a file registered at 1,000" in message
+    else:
+        assert "the server sent more than the registered 1,000 bytes" in message
+        assert "failed after 1,001 bytes of 1,000" in message
+    assert not _files_under(tmp_path / "big")
+
+
+@pytest.mark.parametrize("path", ["../../outside.bvh", "/tmp/outside.bvh", "sub/../../x.bvh"])
+def test_a_registry_path_that_leaves_the_cache_is_refused(server, use_registry, tmp_path, path):
+    handler, base = server
+    handler.files["/o.bvh"] = b"data"
+    use_registry(_corpus("escape", (RemoteFile(f"{base}/o.bvh", path, _sha(b"data"), 4),)))
+    with pytest.raises(motionzoo.datasets.DatasetError, match=r"would be written outside the corpus folder"):
+        load("escape", cache_dir=tmp_path / "cache", verbose=0)
+    assert not (tmp_path / "outside.bvh").exists() and not handler.hits
+    assert not _files_under(tmp_path / "cache")
+
+
+def test_an_unverified_archive_that_is_html_is_set_aside_and_fetched_again(server, use_registry, tmp_path,
+                                                                           tiny_bvh):
+    handler, base = server
+    handler.files["/c.zip"] = b"<html><body>rate limited</body></html>"
+    use_registry(_corpus("html", (RemoteFile(f"{base}/c.zip", "c.zip", None, None, True),), verified=False))
+    with pytest.raises(motionzoo.datasets.DatasetError) as info:
+        load("html", cache_dir=tmp_path, allow_unverified=True, verbose=0)
+    assert "expected a zip or tar archive" in str(info.value) and "moved aside to c.zip.bad-" in str(info.value)
+    assert not (tmp_path / "html" / "c.zip").exists()
+    handler.files["/c.zip"] = _zip(tiny_bvh)       # the server recovers: the retry downloads again
+    with pytest.warns(UserWarning):
+        path = load("html", cache_dir=tmp_path, allow_unverified=True, verbose=0)
+    assert len(list(path.rglob("*.bvh"))) == 2

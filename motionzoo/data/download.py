@@ -28,10 +28,13 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import re
 import shutil
+import socket
 import tarfile
+import urllib.request
 import warnings
 import zipfile
 from dataclasses import dataclass, field
@@ -43,7 +46,11 @@ from motionzoo.data.corpora import Corpus, DatasetError, RemoteFile, get_corpus
 
 ENV_DATA = "MOTIONZOO_DATA"
 ENV_ACCEPT = "MOTIONZOO_ACCEPT_LICENCES"
+ENV_TIMEOUT = "MOTIONZOO_DOWNLOAD_TIMEOUT"
 MARKER = ".motionzoo-complete.json"
+#: Seconds a download may wait to connect or for its next bytes (``timeout=``, or
+#: ``$MOTIONZOO_DOWNLOAD_TIMEOUT``).
+DEFAULT_TIMEOUT = 30.0
 _ARCHIVE_SUFFIXES = (".tar.gz", ".tar.bz2", ".tar.xz", ".tgz", ".tar", ".zip")
 
 
@@ -119,7 +126,7 @@ def _is_complete(target: Path, corpus: Corpus) -> bool:
     if marker.get("fingerprint") != _fingerprint(corpus):
         return False
     for f in corpus.files:
-        dest = target / f.path
+        dest = _destination(target, f)
         if not dest.is_file() or (f.size is not None and dest.stat().st_size != f.size):
             return False
         if f.extract and not _extract_dir(dest).is_dir():
@@ -184,7 +191,105 @@ def _check_placed(corpus: Corpus, f: RemoteFile, dest: Path, repair: bool) -> bo
     return False
 
 
-def _fetch(f: RemoteFile, dest: Path, corpus: Corpus | None = None, repair: bool = False) -> bool:
+def _causes(error: BaseException) -> Iterator[BaseException]:
+    """``error`` and what it wraps: its cause or context, and a URLError's exception reason."""
+    seen: set[int] = set()
+    e: Any = error
+    while isinstance(e, BaseException) and id(e) not in seen:
+        seen.add(id(e))
+        yield e
+        reason = getattr(e, "reason", None)
+        e = reason if isinstance(reason, BaseException) else (e.__cause__ or e.__context__)
+
+
+def _network_reason(error: BaseException, timeout: float) -> str:
+    """What went wrong, said plainly: a stall, an oversized response, or the error itself."""
+    causes = list(_causes(error))
+    for e in causes:
+        if isinstance(e, _TooLarge):
+            return str(e)
+    if any(isinstance(e, TimeoutError) or "timed out" in str(e) for e in causes):
+        return (f"no data for {timeout:g} s (the connection timed out; pass timeout= or set "
+                f"${ENV_TIMEOUT} to wait longer)")
+    return str(error)
+
+
+class _TooLarge(OSError):
+    """A response longer than the registered size (raised inside the download)."""
+
+
+class _Capped(urllib.request.BaseHandler):
+    """Counts a response's bytes and stops it at the registered size: a server that sends 30 MB
+    for a 568 KB file is refused from its Content-Length, or at the first byte past the size."""
+
+    handler_order = 1000   # after the default handlers: sees the final response
+
+    def __init__(self, limit: int | None) -> None:
+        self.limit, self.received = limit, 0
+
+    def http_response(self, request: Any, response: Any) -> Any:
+        length = response.headers.get("Content-Length")
+        if self.limit is not None and length is not None and length.isdigit() \
+                and int(length) > self.limit:
+            response.close()
+            raise _TooLarge(f"the server announced {int(length):,} bytes (Content-Length) for a file "
+                            f"registered at {self.limit:,}")
+        # read1: what has arrived (at most amt), so the bytes received are counted as they come
+        read = getattr(response, "read1", response.read)
+
+        def counted(amt: int | None = None) -> bytes:
+            amt = 1 << 16 if amt is None or amt < 0 else amt
+            if self.limit is not None:   # never read far past the registered size
+                amt = min(amt, self.limit + 1 - self.received)
+            block = read(amt)
+            self.received += len(block)
+            if self.limit is not None and self.received > self.limit:
+                raise _TooLarge(f"the server sent more than the registered {self.limit:,} bytes")
+            return block
+
+        response.read = counted
+        return response
+
+    https_response = http_response
+
+
+@contextlib.contextmanager
+def _network_limits(timeout: float, limit: int | None) -> Iterator[_Capped]:
+    """While ``keras.utils.get_file`` downloads: connect and read time out after ``timeout``
+    seconds (a server that accepts and then stalls), and no more than ``limit`` bytes are read.
+    get_file opens URLs through urllib's global opener and the default socket timeout, so both
+    are set here and restored after."""
+    capped = _Capped(limit)
+    before_timeout = socket.getdefaulttimeout()
+    before_opener = urllib.request._opener   # no public getter; restored below
+    socket.setdefaulttimeout(timeout)
+    urllib.request.install_opener(urllib.request.build_opener(capped))
+    try:
+        yield capped
+    finally:
+        socket.setdefaulttimeout(before_timeout)
+        urllib.request.install_opener(before_opener)
+
+
+def _env_number(name: str, default: float) -> Any:
+    text = os.environ.get(name)
+    if not text:
+        return default
+    try:
+        return float(text)
+    except ValueError:
+        return text   # refused by _check_timeout, naming the value
+
+
+def _check_timeout(timeout: Any) -> float:
+    number = timeout if isinstance(timeout, (int, float)) and not isinstance(timeout, bool) else -1
+    if not (math.isfinite(number) and number > 0):
+        raise ValueError(f"load: timeout must be a positive number of seconds, found {timeout!r}")
+    return float(number)
+
+
+def _fetch(f: RemoteFile, dest: Path, corpus: Corpus | None = None, repair: bool = False,
+           timeout: float = DEFAULT_TIMEOUT) -> bool:
     """Make ``dest`` hold ``f``'s verified bytes; True when it was downloaded now."""
     import keras
 
@@ -192,13 +297,17 @@ def _fetch(f: RemoteFile, dest: Path, corpus: Corpus | None = None, repair: bool
         return False
     dest.parent.mkdir(parents=True, exist_ok=True)
     part = dest.with_name(f".{dest.name}.{os.getpid()}.part")
+    capped = None
     try:
-        got = keras.utils.get_file(fname=part.name, origin=f.url, file_hash=f.sha256,
-                                   hash_algorithm="sha256", cache_dir=str(dest.parent),
-                                   cache_subdir=str(dest.parent), force_download=True)
+        with _network_limits(timeout, f.size) as capped:
+            got = keras.utils.get_file(fname=part.name, origin=f.url, file_hash=f.sha256,
+                                       hash_algorithm="sha256", cache_dir=str(dest.parent),
+                                       cache_subdir=str(dest.parent), force_download=True)
     except BaseException as e:
         found = sha256_file(part) if part.is_file() else None
         found_size = part.stat().st_size if part.is_file() else None
+        received = capped.received if capped is not None else (found_size or 0)
+        reason = _network_reason(e, timeout)
         with contextlib.suppress(OSError):
             part.unlink()
         if isinstance(e, (KeyboardInterrupt, SystemExit)):
@@ -210,8 +319,10 @@ def _fetch(f: RemoteFile, dest: Path, corpus: Corpus | None = None, repair: bool
                 f"({found_size} bytes). The file was not kept in the cache ({dest.parent}); the "
                 "source may have changed or the download was corrupted.", path=f.path,
                 expected=f.sha256, found=found) from None
-        raise DownloadError(f"{f.path}: download from {f.url} failed: {e}. Nothing partial was kept; "
-                            "call load() again to retry (files already complete are kept)."
+        raise DownloadError(f"{f.path}: download from {f.url} failed after {received:,} bytes"
+                            f"{f' of {f.size:,}' if f.size is not None else ''}: {reason}. Nothing "
+                            "partial was kept; call load() again to retry (files already complete "
+                            "are kept)."
                             + (_by_hand(corpus, _corpus_folder(dest, f)) if corpus is not None
                                else "")) from e
     os.replace(got, dest)
@@ -232,6 +343,31 @@ def _by_hand(corpus: Corpus, root: Path) -> str:
     return (f" Offline? Place the {len(missing)} missing file(s) of {len(corpus.files)} by hand in "
             f"{root}: {shown}; each is checked against its pinned sha256 and nothing already there "
             f"is downloaded again")
+
+
+def _destination(folder: Path, f: RemoteFile) -> Path:
+    """Where ``f`` goes in the corpus folder; a registry path that leaves it is refused."""
+    rel = PurePosixPath(str(f.path).replace("\\", "/"))
+    if not str(f.path) or rel.is_absolute() or ".." in rel.parts or Path(f.path).is_absolute():
+        raise DatasetError(f"registry entry {f.url}: path {f.path!r} would be written outside the "
+                           f"corpus folder {folder}; expected a relative path inside it")
+    return folder / rel
+
+
+def _extract_or_set_aside(dest: Path, f: RemoteFile) -> None:
+    """Extract an archive; an unverified download that is no archive (an HTML error page saved
+    as .zip, say) is moved aside, so the next load downloads it again instead of failing on it."""
+    try:
+        _extract(dest, _extract_dir(dest))
+    except DatasetError as error:
+        if f.sha256 is not None:
+            raise   # the pinned bytes themselves: nothing to retry
+        aside = _aside(dest, sha256_file(dest))
+        os.replace(dest, aside)
+        raise DatasetError(f"{error}. It was downloaded without a pinned checksum and is no archive "
+                           f"(an HTML error page?), so it was moved aside to {aside.name}; call "
+                           f"load() again to download it again, or place the real archive at "
+                           f"{dest} by hand") from None
 
 
 def _safe_members(names: list[str], archive: Path) -> None:
@@ -283,7 +419,8 @@ def _check_licence(corpus: Corpus, accept_licence: bool) -> None:
 
 
 def load(name: str, *, cache_dir: str | os.PathLike | None = None, accept_licence: bool = False,
-         allow_unverified: bool = False, verbose: bool | str = "auto", repair: bool = False) -> Path:
+         allow_unverified: bool = False, verbose: bool | str = "auto", repair: bool = False,
+         timeout: float | None = None) -> Path:
     """Download (once) and return the local directory of a registered corpus's BVH files.
 
     Args:
@@ -297,6 +434,8 @@ def load(name: str, *, cache_dir: str | os.PathLike | None = None, accept_licenc
             registry); it warns, giving the sha256 of what was downloaded.
         verbose: ``"auto"``, 1 or True: what is downloaded and a progress bar (one line when
             stdout is not a terminal); 2: what and one line; 0 or False: silent.
+        timeout: seconds a download may wait to connect or for its next bytes before it fails
+            with DownloadError (default ``$MOTIONZOO_DOWNLOAD_TIMEOUT``, else 30).
         repair: move a file in the folder whose sha256 is not the pinned one aside
             (``<file>.bad-<sha256 prefix>``) and download it again. Default: raise
             ChecksumError and keep the file as it is.
@@ -323,6 +462,8 @@ def load(name: str, *, cache_dir: str | os.PathLike | None = None, accept_licenc
         >>> train, val, test = motionzoo.split(path, val=0.1, test=0.1, window=60)  # doctest: +SKIP
     """
     corpus = get_corpus(name)
+    timeout = _check_timeout(timeout if timeout is not None
+                             else _env_number(ENV_TIMEOUT, DEFAULT_TIMEOUT))
     _check_licence(corpus, accept_licence)
     if not corpus.verified and not allow_unverified:
         raise UnverifiedDatasetError(
@@ -348,12 +489,12 @@ def load(name: str, *, cache_dir: str | os.PathLike | None = None, accept_licenc
     found: dict[str, str] = {}
     with _keras_output(level == 1 and not many):   # get_file's own bar: on a terminal only
         for n, f in enumerate(corpus.files):
-            dest = target / f.path
-            fresh = _fetch(f, dest, corpus, repair)
+            dest = _destination(target, f)
+            fresh = _fetch(f, dest, corpus, repair, timeout)
             if f.sha256 is None:
                 found[f.path] = sha256_file(dest)
             if f.extract and (fresh or not _extract_dir(dest).is_dir()):
-                _extract(dest, _extract_dir(dest))
+                _extract_or_set_aside(dest, f)
             if bar is not None:
                 bar.update(n + 1)
     from motionzoo._io import atomic_open
@@ -413,7 +554,7 @@ def verify(name: str, *, cache_dir: str | os.PathLike | None = None, repair: boo
     folder = dataset_path(corpus.name, cache_dir)
     report = Verification(corpus.name, folder)
     for f in corpus.files:
-        dest = folder / f.path
+        dest = _destination(folder, f)
         if not dest.is_file():
             report.missing.append(f.path)
             continue
