@@ -187,3 +187,23 @@ def test_cli_trains_generates_and_evaluates_along_the_datas_axis(synthetic_paths
     # Y-up evaluation data are turned into the model's axis
     assert main(["evaluate", str(run), "--data", *synthetic_paths[:2], "--out", str(tmp_path / "ev"),
                  "--n-frames", "10", "--n-seeds", "2", "--allow-overlap"]) == 0
+
+
+def test_cli_refuses_a_seed_whose_axis_cannot_be_told(bvh_dir, tmp_path, capsys):
+    from motionzoo.cli import main
+
+    motion = read_bvh(bvh_dir / BANDAI)
+    c, s = np.cos(np.radians(45)), np.sin(np.radians(45))
+    R = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    path = tmp_path / "tilted.bvh"
+    positions_to_bvh(rotate_positions(motion.positions(), R), rotate_skeleton(motion.skeleton, R), path,
+                     frame_time=motion.frame_time, reference=False)
+    out = tmp_path / "gen.bvh"
+    rc = main(["generate", "--preset", "lstm3_long_small", "--seed", str(path), "--frames", "10",
+               "--out", str(out)])
+    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert rc != 0 and not out.exists()
+    assert len(err) == 1 and "--up y, z or x" in err[0] and "nearest axis (y)" in err[0], err
+    # said, it goes ahead
+    assert main(["generate", "--preset", "lstm3_long_small", "--seed", str(path), "--frames", "10",
+                 "--up", "y", "--out", str(out)]) == 0
