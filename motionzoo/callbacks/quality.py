@@ -1,24 +1,8 @@
-"""Motion quality during training: IJV / MID / energy / drift of generated motion, written into ``logs``.
+"""The motion-quality callback: :class:`MotionQuality` writes ``val_ijv``, ``val_mid``, ... into ``logs``.
 
-:class:`MotionQuality` generates from a fixed set of validation seeds at the end of
-an epoch and adds ``val_ijv``, ``val_ijv_bones``, ``val_mid``, ``val_energy``,
-``val_energy_gap``, ``val_retention_worst`` and ``val_err_400ms`` to the epoch's ``logs``
-dict, in place, so callbacks after it see them:
-
-    model.fit(train_ds, validation_data=val_ds, epochs=50, callbacks=[
-        MotionQuality(val_ds, n_frames=100, n_seeds=8),        # first: it fills the logs
-        keras.callbacks.EarlyStopping(monitor="val_ijv", mode="min", patience=5,
-                                      restore_best_weights=True),
-        keras.callbacks.ModelCheckpoint("best.keras", monitor="val_ijv", mode="min",
-                                        save_best_only=True),
-        keras.callbacks.CSVLogger("log.csv"),
-    ])
-
-Keras calls callbacks in list order with one shared ``logs`` dict, so
-**MotionQuality must come before** EarlyStopping, ModelCheckpoint and CSVLogger.
-``History`` (``fit``'s return value) is always appended last by Keras and sees them anyway.
-Pass ``mode="min"`` to EarlyStopping / ModelCheckpoint: Keras 3 infers the direction only
-for ``loss`` and compiled metrics and raises a ValueError for any other name.
+The Keras glue (settings, which epochs are scored, the ``logs``, ``get_config``); the seeds it
+holds are :mod:`motionzoo.callbacks.seeds`', one epoch's generation and scoring
+:mod:`motionzoo.callbacks.figures`'. See :mod:`motionzoo.callbacks` for its place in ``fit``.
 """
 from __future__ import annotations
 
@@ -27,30 +11,11 @@ from typing import Any
 import keras
 import numpy as np
 
-from motionzoo import metrics
-from motionzoo.evaluation import RETENTION_BLOCK, resolve_bones, resolve_data, score_motion
+from motionzoo.callbacks.figures import epoch_figures
+from motionzoo.callbacks.seeds import ValidationSeeds
+from motionzoo.evaluation.scoring import RETENTION_BLOCK
 
-__all__ = ["MotionQuality", "TrainingSchedule"]
-
-_GAP_CAP = 10.0
-
-
-class TrainingSchedule(keras.callbacks.Callback):
-    """Tells the model which epoch it is in, for its training scheme's schedules.
-
-    A zoo model's scheduled sampling (teacher-forcing ratio) and input-noise curriculum
-    (see :mod:`motionzoo.models.schemes`) read ``model.training_epoch``; this callback sets
-    it at the start of every epoch (the absolute epoch, so ``initial_epoch`` on resume is
-    honoured). ``motionzoo train`` adds it; add it to your own ``fit`` calls for entries
-    with a schedule. Models without ``training_epoch`` are left alone.
-
-    Example:
-        >>> model.fit(train_ds, epochs=20, callbacks=[TrainingSchedule()])   # doctest: +SKIP
-    """
-
-    def on_epoch_begin(self, epoch: int, logs: dict | None = None) -> None:
-        if hasattr(self.model, "training_epoch"):
-            self.model.training_epoch = int(epoch)
+__all__ = ["MotionQuality"]
 
 
 class MotionQuality(keras.callbacks.Callback):
@@ -141,69 +106,30 @@ class MotionQuality(keras.callbacks.Callback):
         self.retention_block = (max(2, min(RETENTION_BLOCK, self.n_frames)) if retention_block is None
                                 else int(retention_block))
         self.bones = bones
-        self._data = None
-        self._truth_energy = None
-        self._bones = None
-        self._reference_step = None
-        self._horizons: tuple[int, ...] = ()
+        self._seeds: ValidationSeeds | None = None   # drawn on the first use, then held
         self.last: dict[str, float] = {}
 
+    @property
+    def _data(self):
+        """The held seeds and truths (``ValidationSeeds.data``), None before the first use."""
+        return None if self._seeds is None else self._seeds.data
+
     def _prepare(self):
-        if self._data is None:
-            data = resolve_data(self.validation_data, self.n_seeds, self.n_frames,
-                                cm_per_unit=self.cm_per_unit, what="validation_data",
-                                truth_frames=self.truth_frames, fps=self.fps)
-            mask, _ = resolve_bones(self.bones, data)
-            cm = data.cm_per_unit
-            self._bones = np.flatnonzero(mask)
-            self._truth_energy = float(np.mean(metrics.energy(data.truth, scale=cm)))
-            ref = metrics.mean_step(data.truth, scale=cm) if data.truth.shape[1] >= 2 else float("nan")
-            self._reference_step = ref if np.isfinite(ref) and ref > 0 else None
-            reach = min(self.n_frames, data.truth.shape[1])
-            self._horizons = (400,) if metrics.horizon_frame(400, data.fps) < reach else ()
-            self._data = data
-        return self._data
+        """Draw the seeds now (once) and return their data; ``train_run`` calls it before ``fit``."""
+        if self._seeds is None:
+            self._seeds = ValidationSeeds.draw(self.validation_data, self.n_seeds, self.n_frames,
+                                               cm_per_unit=self.cm_per_unit, truth_frames=self.truth_frames,
+                                               fps=self.fps, bones=self.bones)
+        return self._seeds.data
 
     def compute(self, model: Any = None) -> dict[str, float]:
         """Generate and score now; returns ``{prefix + "ijv": ..., ...}`` (also kept in ``last``)."""
-        from motionzoo.conventions import get_conventions
-        from motionzoo.synthesis import generate  # late: synthesis imports keras ops machinery
-
-        data = self._prepare()
+        self._prepare()
         model = self.model if model is None else model
-        if get_conventions(model) is not None:   # the model's own normaliser and representation
-            normalizer, representation = None, None
-        else:
-            normalizer = data.normalizer
-            representation = getattr(self.validation_data, "representation_", None)
-        from motionzoo.synthesis import GenerationDiverged
-
-        try:
-            frames = generate(model, data.seed, self.n_frames, mode=self.mode,
-                              batch_size=self.batch_size, normalizer=normalizer, verbose=0,
-                              representation=representation, parents=data.parents)
-        except GenerationDiverged as error:   # NaN figures: training's own NaN check reports it
-            frames = np.asarray(error.frames, dtype=np.float64)
-        s = score_motion(frames, data.seed, data.parents, data.cm_per_unit, bones=self._bones,
-                         normalize="paper", truth=data.truth, fps=data.fps, horizons_ms=self._horizons,
-                         reference_speed=self._reference_step, block=self.retention_block)
-        e = float(s["energy"].mean())
-        p = self.prefix
-        self.last = {
-            p + "ijv": float(s["ijv_per_sample"].mean()),
-            p + "ijv_bones": float(s["ijv_bones_per_sample"].mean()),
-            p + "mid": float(s["mid"].mean()),
-            p + "energy": e,
-            p + "energy_gap": abs(e - self._truth_energy),
-        }
-        worst = metrics.worst_retention(s.get("retention", []))
-        if np.isfinite(worst):
-            self.last[p + "retention_worst"] = worst
-            # how far the worst block is from the data's motion, in either direction (0: like the
-            # data; capped for frozen blocks): a figure to monitor, lower is better
-            self.last[p + "retention_gap"] = float(min(abs(np.log(max(worst, 1e-12))), _GAP_CAP))
-        for ms, value in s.get("position_error", {}).items():
-            self.last[f"{p}err_{ms}ms"] = float(value)
+        self.last = epoch_figures(model, self._seeds, self.n_frames, mode=self.mode,
+                                  batch_size=self.batch_size,
+                                  representation=getattr(self.validation_data, "representation_", None),
+                                  prefix=self.prefix, block=self.retention_block)
         return dict(self.last)
 
     def on_epoch_end(self, epoch: int, logs: dict | None = None) -> None:
