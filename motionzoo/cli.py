@@ -325,7 +325,13 @@ def _train(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     if run is None or distributed.world().rank > 0:   # rank 0 reports for the whole run
         return 0
-    print(f"trained {run.name} for {run.metrics.get('epochs')} epochs -> {out}")
+    total, trained = run.metrics.get("epochs"), run.trained_epochs
+    if trained == 0:   # a resume with nothing left to train (it said why)
+        print(f"nothing trained: {out} holds {run.name} after {total} epochs")
+    else:
+        trained = total if trained is None else trained
+        print(f"trained {run.name} for {trained} epochs"
+              + (f" ({total} in all)" if total is not None and total != trained else "") + f" -> {out}")
     for line in _kept_summary(run.metrics):
         print(f"  {line}")
     print(f"  model: {out / 'model.keras'}   history: {out / 'history.csv'}")
@@ -712,11 +718,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true",
                    help="replace a trained run already in --out (default: refuse)")
     p.add_argument("--time-budget", type=_positive, default=None, metavar="SECONDS",
-                   help="stop training after this many seconds")
-    p.add_argument("--quality-frames", type=_whole_number(2), default=60, metavar="N",
-                   help="frames MotionQuality generates per validation seed each epoch (default 60)")
-    p.add_argument("--quality-seeds", type=_whole_number(0), default=8, metavar="N",
-                   help="validation seeds MotionQuality generates from (default 8; 0 turns it off)")
+                   help="stop training between epochs once the next epoch would not finish within "
+                        "this many seconds (an epoch is never cut short; the first always finishes)")
+    p.add_argument("--quality-frames", type=_whole_number(2), default=None, metavar="N",
+                   help="frames MotionQuality generates per validation seed each epoch (default 60; "
+                        "recorded in the run: --resume uses the run's)")
+    p.add_argument("--quality-seeds", type=_whole_number(0), default=None, metavar="N",
+                   help="validation seeds MotionQuality generates from (default 8; 0 turns it off; "
+                        "recorded in the run: --resume uses the run's)")
     p.add_argument("--cm-per-unit", type=_positive, default=None,
                    help="centimetres per BVH unit, for IJV/MID in cm (default: unknown, so metrics are "
                         "in the data's units; 1 for --synthetic)")

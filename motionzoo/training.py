@@ -22,10 +22,12 @@ A run directory contains:
 
 Guarantees:
 
-- Every file is written atomically. After each epoch ``model.keras`` (when the epoch is the
-  best), ``last.keras`` and the history row are written before ``state.json``, so
-  ``state.json`` only ever describes files already on disk; a crash between the writes
-  resumes from the epoch ``state.json`` names.
+- Every file is written atomically. After each epoch the history row, the new best (when the
+  epoch is the best) as ``.model.pending-<epoch>.keras`` and ``last.keras`` are written before
+  ``state.json``, which names the pending file (``best_pending``); then it is renamed to
+  ``model.keras``. So ``state.json`` only ever describes files already on disk and
+  ``model.keras`` never holds an epoch it does not name; a crash between the writes resumes
+  from the epoch ``state.json`` names (a resume renames or removes a pending file).
 - Only one training writes a run directory at a time (an exclusive ``flock`` on ``.lock``,
   released on any exit; a lock left by a dead process is not held and is taken over).
 - Training into a directory that already holds a trained run is refused unless
@@ -35,13 +37,18 @@ Guarantees:
   finished; until then the old run is intact whatever fails (an error, Ctrl-C, a NaN loss).
   Other files in the directory (notes, evaluation outputs) are kept.
 - ``resume=True`` continues with the run's own settings, normaliser and split, and refuses
-  settings that differ from the run's (a different model, overrides, data, seed, split or
-  cm_per_unit), naming each difference; ``epochs`` and ``patience`` may change.
+  settings that differ from the run's (a different model, overrides, data, seed, split,
+  cm_per_unit, quality_frames or quality_seeds), naming each difference; ``epochs``,
+  ``patience`` and ``time_budget`` may change. New columns a resume logs are added to
+  ``history.csv`` (its header becomes the union).
   EarlyStopping continues from the run's best value and wait count, and ``model.keras``
   stays the best over the whole run.
-- Missing or corrupt files raise :class:`RunError` naming the file and what is wrong; an
-  unreadable ``model.keras`` falls back to ``last.keras`` with a warning, an unreadable
-  ``metrics.json`` is ignored with a warning.
+- Missing or corrupt files raise :class:`RunError` naming the file and what is wrong (a
+  resume without ``history.csv`` too); an unreadable ``model.keras`` falls back to
+  ``last.keras`` with a warning (a resume rewrites it from ``last.keras``, which becomes the
+  kept epoch in ``state.json`` and ``metrics.json``), an unreadable ``metrics.json`` is
+  ignored with a warning.
+- ``time_budget`` stops between epochs only, never inside one (see :class:`_TimeBudget`).
 
 Example:
     >>> from motionzoo.training import train_run, load_run
@@ -55,6 +62,7 @@ import csv
 import glob
 import hashlib
 import io
+import importlib.resources
 import json
 import math
 import os
@@ -93,6 +101,13 @@ _RUN_FILES = (RUN_CONFIG, BEST_MODEL, LAST_MODEL, NORMALIZER, SKELETON, HISTORY,
               SPLITS)
 _DEFAULT_EPOCHS = 100
 _DEFAULT_PATIENCE = 5
+#: MotionQuality's generation per epoch: recorded in the run (``training.quality_frames`` /
+#: ``quality_seeds``), since it decides what a training scheme may monitor. A run trained before
+#: they were recorded had these.
+_QUALITY_DEFAULTS = {"quality_frames": 60, "quality_seeds": 8}
+#: An epoch's new best model until ``state.json`` names it (``{epoch}`` 1-based; see
+#: :class:`_Checkpoint`).
+PENDING_BEST = ".model.pending-{epoch}.keras"
 
 
 class RunError(RuntimeError):
@@ -132,6 +147,8 @@ class Run:
         skeleton: the data's ``Skeleton`` or None (array data without one).
         metrics: the final validation figures (``metrics.json``), may be empty.
         training: how the run was trained (data source, seed, cm_per_unit, ...).
+        trained_epochs: the epochs the :func:`train_run` call that returned this Run trained
+            (0: nothing was left to train; None: loaded by :func:`load_run`).
     """
 
     directory: Path
@@ -141,6 +158,7 @@ class Run:
     skeleton: Any = None
     metrics: dict = field(default_factory=dict)
     training: dict = field(default_factory=dict)
+    trained_epochs: int | None = None
 
     @property
     def name(self) -> str:
@@ -201,7 +219,12 @@ class RunLock:
         except ImportError:  # pragma: no cover - not POSIX
             return self._acquire_exclusive()
         while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except IsADirectoryError:
+                raise RunError(f"{self.path} is a directory, where motionzoo keeps the run's lock "
+                               f"file; remove it (rmdir {self.path}) if no training uses "
+                               f"{self.directory}") from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
@@ -265,27 +288,48 @@ def _pid_alive(pid: int) -> bool:  # pragma: no cover - used where fcntl is miss
 
 # ------------------------------------------------------------------ callbacks
 class _TimeBudget(keras.callbacks.Callback):
-    """Stops training once ``seconds`` have passed (checked after every batch)."""
+    """Stops training between epochs, never inside one: after an epoch, when the next would not
+    finish within ``seconds`` of the start (judged by the slowest epoch so far).
+
+    An epoch is never cut short, so every epoch that ``history.csv``, ``last.keras`` and
+    ``state.json`` count is a whole one; the first epoch always runs to its end, whatever the
+    budget.
+    """
 
     def __init__(self, seconds: float):
         super().__init__()
         self.seconds = float(seconds)
-        self._start = 0.0
+        self._start = self._epoch_start = 0.0
+        self.slowest = 0.0
+        self.stopped_after: int | None = None   # the 1-based epoch after which the budget stopped
 
     def on_train_begin(self, logs=None):
         self._start = time.perf_counter()
+        self.slowest, self.stopped_after = 0.0, None
 
-    def on_train_batch_end(self, batch, logs=None):
-        if time.perf_counter() - self._start > self.seconds:
+    def on_epoch_begin(self, epoch, logs=None):
+        self._epoch_start = time.perf_counter()
+
+    def on_epoch_end(self, epoch, logs=None):
+        now = time.perf_counter()
+        self.slowest = max(self.slowest, now - self._epoch_start)
+        if now - self._start + self.slowest > self.seconds:
             self.model.stop_training = True
+            self.stopped_after = epoch + 1
+            if distributed.world().rank == 0:
+                print(f"motionzoo: time budget of {self.seconds:g} s: stopping after epoch "
+                      f"{epoch + 1} ({now - self._start:.0f} s so far; an epoch takes up to "
+                      f"{self.slowest:.0f} s)")
 
 
 class _HistoryCSV(keras.callbacks.Callback):
     """``keras.callbacks.CSVLogger``'s file (``epoch``, then the logs' keys, sorted), rewritten
     whole and atomically after every epoch, so a crash never leaves a torn last row.
 
-    The columns are fixed by the file's header when ``append`` finds one, else by the first
-    epoch's logs; a value an epoch does not log is left empty (read back as NaN).
+    The columns are the file's header when ``append`` finds one, else the first epoch's logs;
+    a key an epoch logs that the header lacks is added (the header becomes the union, rows
+    without it are left empty), and a value an epoch does not log is left empty (read back as
+    NaN). No logged value is ever dropped.
     """
 
     def __init__(self, path: Path, append: bool = False, place: "_Place | None" = None):
@@ -294,7 +338,7 @@ class _HistoryCSV(keras.callbacks.Callback):
         self.append = bool(append)
         self.place = place   # while --overwrite stages the new run: write into the staging folder
         self._header: list[str] | None = None
-        self._rows: list[list[str]] = []
+        self._rows: list[dict[str, str]] = []
 
     def on_train_begin(self, logs=None):
         self._header, self._rows = None, []
@@ -302,19 +346,22 @@ class _HistoryCSV(keras.callbacks.Callback):
             with open(self.path, newline="", encoding="utf-8") as handle:
                 table = [row for row in csv.reader(handle) if row]
             if table:
-                self._header, self._rows = table[0], table[1:]
+                self._header = table[0]
+                self._rows = [dict(zip(self._header, row)) for row in table[1:]]
 
     def on_epoch_end(self, epoch, logs=None):
         logs = dict(logs or {})
         if self._header is None:
             self._header = ["epoch"] + sorted(logs)
-        row = {"epoch": epoch, **logs}
-        self._rows.append(["" if row.get(key) is None else str(_plain(row[key]))
-                           for key in self._header])
+        new = sorted(set(logs) - set(self._header))
+        if new:   # e.g. a resume whose MotionQuality logs what the run's first epochs did not
+            self._header = ["epoch"] + sorted({*self._header, *new} - {"epoch"})
+        self._rows.append({key: str(_plain(value)) for key, value in {"epoch": epoch, **logs}.items()
+                           if value is not None})
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(self._header)
-        writer.writerows(self._rows)
+        writer.writerows([row.get(key, "") for key in self._header] for row in self._rows)
         path = self.path if self.place is None else self.place.directory / self.path.name
         with atomic_open(path, "w", newline="", encoding="utf-8") as handle:
             handle.write(buffer.getvalue())
@@ -328,10 +375,15 @@ def _plain(value: Any) -> Any:
 
 
 class _Checkpoint(keras.callbacks.Callback):
-    """After every epoch: model.keras (when ``monitor`` improves), last.keras, then state.json.
+    """After every epoch: the new best (when ``monitor`` improves) under a pending name
+    (``.model.pending-<epoch>.keras``), last.keras, state.json (naming the pending file), then
+    the pending file renamed to model.keras.
 
-    Runs after the history, so ``state.json``, written last, only ever names an epoch whose
-    checkpoint and history row are already on disk. Also stops training on a NaN loss.
+    Runs after the history, so ``state.json`` only ever names an epoch whose checkpoint and
+    history row are already on disk, and ``model.keras`` never holds an epoch ``state.json``
+    does not name: a crash before ``state.json`` leaves a pending file nobody names (removed
+    on resume), a crash after it one that ``state.json`` names (``best_pending``; renamed on
+    resume, loaded by :func:`load_run`). Also stops training on a NaN loss.
     While ``--overwrite`` builds the new run in a staging folder (``place``), the first good
     epoch swaps it into the run directory before its checkpoints are written there.
     """
@@ -341,6 +393,7 @@ class _Checkpoint(keras.callbacks.Callback):
         super().__init__()
         self.directory, self.monitor, self.place = directory, monitor, place
         self.epochs_done, self.best, self.best_epoch = epochs_done, best, best_epoch
+        self.first_epoch = epochs_done   # epochs already finished when this training began
         self.nan = False
         self.in_epoch = False
 
@@ -361,16 +414,24 @@ class _Checkpoint(keras.callbacks.Callback):
             return
         if self.place is not None and self.place.pending:
             self.place.swap_in()   # the first good epoch: the new run replaces the old one
+        pending = None
         if float(value) < self.best:
             self.best, self.best_epoch = float(value), epoch
-            _save_model(self.model, self.directory / BEST_MODEL)
+            pending = self.directory / PENDING_BEST.format(epoch=epoch + 1)
+            _save_model(self.model, pending)
         _save_model(self.model, self.directory / LAST_MODEL)
         self.epochs_done = epoch + 1
-        _write_json(self.directory / STATE, self.state(completed=False))
+        _write_json(self.directory / STATE, self.state(
+            completed=False, pending=pending.name if pending is not None else None))
+        if pending is not None:
+            os.replace(pending, self.directory / BEST_MODEL)
 
-    def state(self, *, completed: bool, stopped_early: bool = False) -> dict:
+    def state(self, *, completed: bool, stopped_early: bool = False,
+              pending: str | None = None) -> dict:
         kept = self.best_epoch + 1 if math.isfinite(self.best) else self.epochs_done
         return {"epochs_done": self.epochs_done, "completed": completed,
+                # the kept epoch's file until it is renamed to model.keras (see _Checkpoint)
+                "best_pending": pending,
                 # 1-based, as the console counts: the epoch each checkpoint file holds
                 "kept_epoch": kept, "last_epoch": self.epochs_done,
                 "files": {BEST_MODEL: f"epoch {kept} (kept_epoch: the lowest {self.monitor})",
@@ -489,7 +550,8 @@ class _Place:
         staged = sorted(p.name for p in staging.iterdir())
         trash = staging.with_name(staging.name.replace("new-", "old-", 1))
         trash.mkdir(exist_ok=True)
-        for name in dict.fromkeys((*_RUN_FILES, SYNTHETIC_DATA, *staged)):
+        pending = [p.name for p in self.final.glob(PENDING_BEST.format(epoch="*"))]
+        for name in dict.fromkeys((*_RUN_FILES, SYNTHETIC_DATA, *pending, *staged)):
             if os.path.lexists(self.final / name):
                 os.replace(self.final / name, trash / name)
         for name in staged:
@@ -862,6 +924,30 @@ def _read_state(directory: Path) -> dict | None:
     return state
 
 
+def _pending_best(directory: Path, state: Mapping | None) -> Path | None:
+    """The pending best model that ``state.json`` names and that is not yet renamed to
+    model.keras (a crash fell between the two; see :class:`_Checkpoint`), or None."""
+    name = state.get("best_pending") if isinstance(state, Mapping) else None
+    if not isinstance(name, str) or Path(name).name != name:
+        return None
+    path = directory / name
+    return path if path.is_file() else None
+
+
+def _settle_pending_best(directory: Path, state: Mapping | None, recovered: int | None = None) -> None:
+    """Finish the commit a crash interrupted: rename the pending best that ``state.json``
+    names (or, ``recovered``, that of the 1-based epoch a resume adopts because ``last.keras``
+    and ``history.csv`` hold it) to model.keras, and remove the other pending files (their
+    epoch never reached ``state.json``)."""
+    named = _pending_best(directory, state)
+    if recovered is not None and (directory / PENDING_BEST.format(epoch=recovered)).is_file():
+        named = directory / PENDING_BEST.format(epoch=recovered)
+    if named is not None:
+        os.replace(named, directory / BEST_MODEL)
+    for stale in directory.glob(PENDING_BEST.format(epoch="*")):
+        stale.unlink(missing_ok=True)
+
+
 def _read_history(path: Path) -> list[dict]:
     if not path.is_file():
         return []
@@ -919,6 +1005,14 @@ def _progress(state: Mapping | None, history: list[dict], epochs_done: int, moni
 
 
 def _load_model(path: Path) -> keras.Model:
+    import zipfile
+
+    if path.is_file() and not zipfile.is_zipfile(path):
+        # Keras says "File not found" for a file that is there but is no zip archive
+        size = path.stat().st_size
+        what = "empty" if size == 0 else "truncated or corrupt"
+        raise RunError(f"{path}: cannot be read as a Keras model (the file is there, {size} bytes, "
+                       f"but is not a .keras zip archive: {what})")
     try:
         return keras.saving.load_model(path)
     except Exception as error:  # noqa: BLE001 - Keras raises many kinds; name the file
@@ -1023,7 +1117,8 @@ def train_run(model: str | os.PathLike | Mapping | None, out: str | os.PathLike,
               data: Any = None, synthetic: bool = False, epochs: int | None = None,
               patience: int | None = None, resume: bool = False, overwrite: bool = False,
               overrides: Mapping[str, Any] | None = None, seed: int | None = None,
-              cm_per_unit: float | None = None, quality_frames: int = 60, quality_seeds: int = 8,
+              cm_per_unit: float | None = None, quality_frames: int | None = None,
+              quality_seeds: int | None = None,
               time_budget: float | None = None, val: Any = None, test: Any = None,
               by: str | None = None, joints: Any = None, joint_map: Any = None,
               min_shared: float | None = None, callbacks: Sequence[Any] = (),
@@ -1051,8 +1146,13 @@ def train_run(model: str | os.PathLike | Mapping | None, out: str | os.PathLike,
         seed: data split and shuffling seed (default 0).
         cm_per_unit: centimetres per position unit of the data (default: unknown, metrics in the
             data's units; synthetic data: 1; CMU BVH: see docs).
-        quality_frames, quality_seeds: size of the MotionQuality generation per epoch.
-        time_budget: stop after this many seconds (checked after each batch).
+        quality_frames, quality_seeds: size of the MotionQuality generation per epoch
+            (default 60 frames from 8 seeds; on resume the run's: they are recorded in the run,
+            and a different value is refused like any other setting).
+        time_budget: stop once this many seconds have passed, between epochs only: after an
+            epoch, training stops when the next epoch would not finish within the budget (judged
+            by the slowest epoch so far), so no epoch is ever cut short and every epoch in
+            ``history.csv`` is a whole one (the first epoch always runs to its end).
         val, test: held-out sizes (see :func:`make_splits`).
         by: split ``"window"`` (default) or ``"file"``.
         joints: ``"shared"`` to keep the joints all files share by name, or a list of names.
@@ -1094,10 +1194,11 @@ def train_run(model: str | os.PathLike | Mapping | None, out: str | os.PathLike,
     directory = Path(out)
     if resume and overwrite:
         raise RunError("pass either resume (continue the run) or overwrite (replace it), not both")
-    for name, value in (("epochs", epochs), ("patience", patience)):
-        if value is not None and (_whole(value) is None or value < (1 if name == "epochs" else 0)):
-            raise RunError(f"{name} must be a whole number >= {1 if name == 'epochs' else 0}, "
-                           f"found {value!r}")
+    for name, value, least in (("epochs", epochs, 1), ("patience", patience, 0),
+                               ("quality_frames", quality_frames, 2),
+                               ("quality_seeds", quality_seeds, 0)):
+        if value is not None and (_whole(value) is None or value < least):
+            raise RunError(f"{name} must be a whole number >= {least}, found {value!r}")
     if cm_per_unit is not None:
         cm_per_unit = _check_positive("cm_per_unit", cm_per_unit)
     if time_budget is not None:
@@ -1120,7 +1221,8 @@ def train_run(model: str | os.PathLike | Mapping | None, out: str | os.PathLike,
         return _train_locked(model, directory, handshake, data=data, synthetic=synthetic,
                              epochs=epochs, patience=patience, resume=resume, overwrite=overwrite,
                              overrides=dict(overrides or {}), seed=seed, cm_per_unit=cm_per_unit,
-                             quality_frames=quality_frames, quality_seeds=quality_seeds,
+                             quality_frames=None if quality_frames is None else int(quality_frames),
+                             quality_seeds=None if quality_seeds is None else int(quality_seeds),
                              time_budget=time_budget, val=val, test=test, by=by, joints=joints,
                              joint_map=_joint_map_config(joint_map), min_shared=min_shared,
                              callbacks=callbacks, verbose=verbose)
@@ -1199,7 +1301,7 @@ def _check_model_argument(model: Any) -> None:
 
 def _plan_new(model: Any, directory: Path, *, data, synthetic, epochs, patience, overwrite,
               overrides, seed, cm_per_unit, val, test, by, joints, joint_map=None,
-              min_shared=None) -> _Plan:
+              min_shared=None, quality_frames=None, quality_seeds=None) -> _Plan:
     """Resolve the config and settings of a new run.
 
     Everything is checked before anything is written: with ``overwrite`` the new run is staged
@@ -1236,23 +1338,29 @@ def _plan_new(model: Any, directory: Path, *, data, synthetic, epochs, patience,
                 "min_shared": min_shared,
                 # unknown unless given; the synthetic data are in cm
                 "cm_per_unit": 1.0 if cm_per_unit is None and synthetic else cm_per_unit,
-                "epochs": epochs, "patience": patience, "overrides": overrides, **data_info}
+                "epochs": epochs, "patience": patience, "overrides": overrides,
+                "quality_frames": _QUALITY_DEFAULTS["quality_frames"] if quality_frames is None
+                else quality_frames,
+                "quality_seeds": _QUALITY_DEFAULTS["quality_seeds"] if quality_seeds is None
+                else quality_seeds, **data_info}
     return _Plan(config, training, source, epochs, patience, place=place, digests=digests)
 
 
 def _plan_resume(model: Any, directory: Path, *, data, synthetic, epochs, patience, overrides,
                  seed, cm_per_unit, val, test, by, joints, joint_map=None,
-                 min_shared=None) -> _Plan:
+                 min_shared=None, quality_frames=None, quality_seeds=None) -> _Plan:
     """Read a run's settings back and refuse a resume that asks for different ones."""
     if not (directory / RUN_CONFIG).is_file():
         raise RunError(f"cannot resume {directory}: it holds no run ({RUN_CONFIG} is "
                        f"missing); train without --resume first")
     config, training = _read_run_config(directory)
+    training = {**_QUALITY_DEFAULTS, **training}   # a run from before they were recorded
     diffs = _resume_differences(
         directory, config, training, model=model, overrides=overrides, data=data,
         synthetic=synthetic,
         settings={"seed": seed, "cm_per_unit": cm_per_unit, "val": val, "test": test,
-                  "by": by, "joints": joints, "joint_map": joint_map, "min_shared": min_shared})
+                  "by": by, "joints": joints, "joint_map": joint_map, "min_shared": min_shared,
+                  "quality_frames": quality_frames, "quality_seeds": quality_seeds})
     if diffs:
         raise RunError(f"cannot resume {directory} with different settings: "
                        + "; ".join(diffs) + ". Resume with the run's own settings "
@@ -1265,6 +1373,10 @@ def _plan_resume(model: Any, directory: Path, *, data, synthetic, epochs, patien
     if state is None:
         raise RunError(f"cannot resume {directory}: {directory / STATE} is missing, so the "
                        f"number of finished epochs is unknown")
+    if not (directory / HISTORY).is_file():
+        raise RunError(f"cannot resume {directory}: {directory / HISTORY} is missing, so the "
+                       f"figures of the finished epochs (EarlyStopping's best, metrics.json) are "
+                       f"unknown; restore the file, or train a new run (--overwrite)")
     training = dict(training)
     epochs = int(epochs if epochs is not None else training.get("epochs", _DEFAULT_EPOCHS))
     patience = int(patience if patience is not None
@@ -1349,11 +1461,12 @@ def _small_data_warnings(plan: _Plan, parts: Mapping[str, Any]) -> list[str]:
 def _recipe_reference(name: Any) -> str:
     """What the entry's shipped preset was trained on, when there is one."""
     try:
-        from motionzoo.presets import list_presets, preset_card
-
-        if name not in list_presets():
+        # the card read as package data: importing motionzoo.presets here would be a cycle
+        # (presets loads runs)
+        card = importlib.resources.files("motionzoo") / "presets" / str(name) / "card.json"
+        if not card.is_file():
             return ""
-        training = preset_card(name).get("training", {})
+        training = json.loads(card.read_text(encoding="utf-8")).get("training", {})
         windows, files = (training.get("windows") or {}).get("train"), \
             (training.get("fingerprint") or {}).get("files")
     except Exception:  # noqa: BLE001 - a reference only; never stop a training for it
@@ -1418,10 +1531,13 @@ def _continue_run(directory: Path, plan: _Plan, train_ds: Any,
                           f"hold it, so the run resumes after epoch {done + 1}",
                           stacklevel=4)
             plan.epochs_done, plan.state = done + 1, {"stopped_early": False}
+            _settle_pending_best(directory, None, recovered=done + 1)
         else:
             raise RunError(f"cannot resume {directory}: {LAST_MODEL} has {loaded} "
                            f"optimizer steps but {state_path} records {saved_iterations}; "
                            f"the checkpoint and the state are out of step")
+    else:   # a crash between state.json and the rename, or before state.json
+        _settle_pending_best(directory, plan.state)
     return net, _truncate_history(directory / HISTORY, plan.epochs_done)
 
 
@@ -1450,21 +1566,58 @@ def _nothing_to_train(plan: _Plan, progress: Mapping, monitor: str) -> str | Non
     return None
 
 
+def _repair_best(directory: Path, plan: _Plan, net: keras.Model, history: list[dict],
+                 progress: Mapping, monitor: str) -> tuple[dict, list | None]:
+    """A resumed run's best model: its weights, for EarlyStopping to restore.
+
+    When ``state.json`` names a best epoch but ``model.keras`` is missing or unreadable, the
+    state is made true instead: ``model.keras`` is rewritten from ``last.keras`` (``net``),
+    which becomes the run's best (its epoch, its ``monitor`` value, wait 0), and ``state.json``
+    and ``metrics.json`` say so, with a warning naming the lost epoch.
+
+    Returns:
+        ``(progress, best weights or None)``.
+    """
+    progress = dict(progress)
+    if progress.get("best") is None:
+        return progress, None
+    best = directory / BEST_MODEL
+    try:
+        if not best.is_file():
+            raise RunError(f"{best} is missing")
+        return progress, _load_model(best).get_weights()
+    except RunError as error:
+        problem = str(error)
+    done = plan.epochs_done
+    row = next((r for r in history if r.get("epoch") == done - 1), {})
+    value = float(row.get(monitor, math.nan))
+    with atomic_path(best, suffix=".keras") as tmp:
+        shutil.copyfile(directory / LAST_MODEL, tmp)
+    lost = progress["best_epoch"]
+    progress = {"best": value, "best_epoch": done - 1, "wait": 0} if math.isfinite(value) else \
+        {"best": None, "best_epoch": None, "wait": 0}
+    checkpoint = _Checkpoint(directory, monitor, done, value if math.isfinite(value) else math.inf,
+                             done - 1)
+    checkpoint.set_model(net)
+    plan.state = checkpoint.state(completed=bool(plan.state.get("completed")))
+    _write_json(directory / STATE, plan.state)
+    _write_json(directory / METRICS, _kept_metrics(history, done - 1, done, monitor))
+    warnings.warn(f"{problem}; rewrote it from {LAST_MODEL} (epoch {done}), which is now the run's "
+                  f"best (kept_epoch {done} in {STATE}); the previous best, epoch {int(lost) + 1}, "
+                  f"is lost", stacklevel=4)
+    return progress, net.get_weights()
+
+
 def _fit_callbacks(directory: Path, plan: _Plan, *, resume: bool, monitor: str, progress: Mapping,
-                   quality: Any, time_budget: float | None, callbacks: Sequence[Any]):
-    """Step 4: motionzoo's callbacks in their order, then the caller's.
+                   quality: Any, time_budget: float | None, callbacks: Sequence[Any],
+                   seed_weights: list | None = None):
+    """Step 4: motionzoo's callbacks in their order, then the caller's (``seed_weights``: the
+    resumed run's best weights, for EarlyStopping to restore).
 
     Returns:
         ``(callbacks, stopper, checkpoint)``.
     """
     fit_callbacks: list[keras.callbacks.Callback] = [quality] if quality is not None else []
-    seed_weights = None
-    if resume and progress["best"] is not None and (directory / BEST_MODEL).is_file():
-        try:
-            seed_weights = _load_model(directory / BEST_MODEL).get_weights()
-        except RunError as error:
-            warnings.warn(f"{error}; EarlyStopping cannot restore the run's best weights if "
-                          f"no later epoch beats them", stacklevel=4)
     stopper = _ResumableEarlyStopping(monitor=monitor, patience=plan.patience, mode="min",
                                       restore_best_weights=True,
                                       seed={**progress, "weights": seed_weights})
@@ -1519,7 +1672,7 @@ def _finish_run(directory: Path, plan: _Plan, net: keras.Model, train_ds: Any, *
     if resume:
         _rewrite_training(directory, plan.config, plan.training)
     return Run(directory, plan.config, net, train_ds.normalizer, train_ds.skeleton, metrics,
-               plan.training)
+               plan.training, trained_epochs=epochs_done - checkpoint.first_epoch)
 
 
 def _kept_metrics(history: list[dict], best_epoch: int, epochs_done: int, monitor: str) -> dict:
@@ -1536,7 +1689,7 @@ def _kept_metrics(history: list[dict], best_epoch: int, epochs_done: int, monito
 
 
 def _train_locked(model, directory: Path, handshake: "_Handshake", *, resume, overwrite,
-                  quality_frames, quality_seeds, time_budget, callbacks, verbose, **settings) -> Run:
+                  time_budget, callbacks, verbose, **settings) -> Run:
     """The steps of :func:`train_run` once the directory is locked: plan (resolve the config
     and settings), splits, run artefacts (or the resumed checkpoint), callbacks, fit, finish."""
     plan: _Plan | None = None
@@ -1553,10 +1706,15 @@ def _train_locked(model, directory: Path, handshake: "_Handshake", *, resume, ov
             train_ds, val_ds, _, windows = _plan_splits(
                 plan, verbose if verbose == "auto" else fit_verbose)   # "auto": a bar for long reads
             net, history = (_continue_run if resume else _start_run)(directory, plan, train_ds, windows)
-            quality = _motion_quality(val_ds, quality_frames, quality_seeds)
+            quality = _motion_quality(val_ds, int(plan.training["quality_frames"]),
+                                      int(plan.training["quality_seeds"]))
             monitor = _choose_monitor(net, val_ds, quality)
             progress = _progress(plan.state, history, plan.epochs_done, monitor) if resume else \
                 {"best": None, "best_epoch": None, "wait": 0}
+            best_weights = None
+            if resume:
+                progress, best_weights = _repair_best(directory, plan, net, history, progress,
+                                                      monitor)
             if not net.trainable_weights:
                 # nothing to learn (zero_velocity); one epoch records the figures
                 plan.epochs = plan.epochs_done + 1
@@ -1565,13 +1723,15 @@ def _train_locked(model, directory: Path, handshake: "_Handshake", *, resume, ov
                 if reason is not None:
                     print(f"motionzoo: nothing to train in {directory}: {reason}")
                     handshake.send({"done": reason})
-                    return load_run(directory)
+                    run = load_run(directory)
+                    run.trained_epochs = 0
+                    return run
             if here.size > 1 and not net.trainable_weights:
                 raise RunError(f"{plan.config['name']} has no weights to train; run it in one process "
                                f"(without --devices / torchrun)")
             fit_callbacks, stopper, checkpoint = _fit_callbacks(
                 directory, plan, resume=resume, monitor=monitor, progress=progress, quality=quality,
-                time_budget=time_budget, callbacks=callbacks)
+                time_budget=time_budget, callbacks=callbacks, seed_weights=best_weights)
             if here.size > 1:
                 handshake.send(_plan_message(plan, net, train_ds, windows, monitor, progress, stopper))
                 _reseed_for_rank(plan, here)
@@ -1769,6 +1929,11 @@ def load_run(directory: str | os.PathLike) -> Run:
     if not directory.is_dir():
         raise RunError(f"run directory {directory} does not exist")
     best, last = directory / BEST_MODEL, directory / LAST_MODEL
+    try:
+        # a crash between state.json and the rename left the kept epoch under its pending name
+        best = _pending_best(directory, _read_state(directory)) or best
+    except RunError:
+        pass   # a corrupt state.json does not block loading the model
     if not best.is_file() and not last.is_file():
         raise RunError(f"{directory} is not a trained run: no {BEST_MODEL} or {LAST_MODEL} in it")
     config, training = _read_run_config(directory)
