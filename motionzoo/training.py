@@ -61,8 +61,8 @@ from __future__ import annotations
 import csv
 import glob
 import hashlib
-import io
 import importlib.resources
+import io
 import json
 import math
 import os

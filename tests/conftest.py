@@ -10,6 +10,10 @@ import motionzoo  # noqa: F401  (selects the torch backend before any test impor
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
+# run by Blender's own interpreter (tests/test_blender.py), not importable here: --doctest-modules
+# would otherwise import it to look for docstring examples
+collect_ignore = ["_blender_side.py"]
+
 # One file of each real family, named explicitly, and the links that must come out non-rigid
 # (Bandai-Namco: Hips -> joint_Root carries the world translation).
 REAL_FAMILIES = [

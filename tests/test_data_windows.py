@@ -1,6 +1,8 @@
 """MotionSequence on position arrays: window counts and contents, order, shuffling, targets, seeds."""
 from __future__ import annotations
 
+import warnings
+
 import keras
 import numpy as np
 import pytest
@@ -156,8 +158,11 @@ def test_bad_arguments_raise_clear_errors():
     with pytest.warns(UserWarning, match=r"array\[1\] \(8 frames\)"):
         ds = MotionSequence([np.ones((30, 6)), np.ones((8, 6))], window=10, normalize=False)
     assert ds.n_windows == 1 and len(ds.files) == 1
-    with pytest.raises(ValueError, match="no file has"), pytest.warns(UserWarning):
-        MotionSequence([np.ones((8, 6))], window=10)
+    # one error that names the short file, and no warning repeating it
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=r"no file has .* all 1 are 8 frames long: array\[0\] \(8 "):
+            MotionSequence([np.ones((8, 6))], window=10)
 
 
 def test_window_root_normalizer_fits_the_relative_frames_and_subset_shares_positions():
