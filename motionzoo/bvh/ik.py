@@ -80,23 +80,10 @@ def _normalize(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _min_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Smallest rotation taking unit vector(s) a (3,) or (F, 3) to unit vectors b (F, 3) -> (F, 3, 3)."""
-    if np.ndim(a) == 2:
-        return _min_rotation_pairs(a, b)
-    v = np.cross(a, b)
-    c = b @ a
-    vx = np.zeros(b.shape[:-1] + (3, 3))
-    vx[..., 0, 1], vx[..., 0, 2] = -v[..., 2], v[..., 1]
-    vx[..., 1, 0], vx[..., 1, 2] = v[..., 2], -v[..., 0]
-    vx[..., 2, 0], vx[..., 2, 1] = -v[..., 1], v[..., 0]
-    opposite = c < -1.0 + 1e-10
-    denom = np.where(opposite, 1.0, 1.0 + c)[..., None, None]
-    rot = np.eye(3) + vx + vx @ vx / denom
-    if np.any(opposite):
-        # half turn about an axis perpendicular to a
-        n = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
-        n /= np.linalg.norm(n)
-        rot[opposite] = 2.0 * np.outer(n, n) - np.eye(3)
-    return rot
+    b = np.asarray(b)
+    if b.ndim == 1:
+        return _min_rotation_pairs(np.asarray(a).reshape(1, 3), b[None])[0]
+    return _min_rotation_pairs(np.broadcast_to(a, b.shape), b)
 
 
 def _min_rotation_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
