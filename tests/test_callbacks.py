@@ -160,3 +160,32 @@ def test_bad_arguments():
     cb = MotionQuality(np.zeros((2, 3)), n_frames=2)
     with pytest.raises(TypeError, match="validation_data: expected a MotionSequence"):
         cb.compute(tiny_model())
+
+
+def test_the_held_seeds_and_one_epochs_figures_are_what_compute_logs(windows):
+    import dataclasses
+
+    import motionzoo
+    from motionzoo.callbacks import figures, quality, seeds
+
+    x, y, val = windows
+    assert motionzoo.MotionQuality is MotionQuality is quality.MotionQuality
+    ds = Dataset(val)
+    cb = MotionQuality(ds, n_frames=5, n_seeds=3, mode="window", cm_per_unit=2.0, fps=25)
+    assert cb._data is None                          # nothing drawn before the first use
+    model = tiny_model()
+    got = cb.compute(model)
+    held = cb._seeds
+    assert isinstance(held, seeds.ValidationSeeds) and ds.calls == 1
+    np.testing.assert_array_equal(held.data.truth, val[1][:3, :5])
+    assert held.bones.tolist() == [1, 2]             # every link of the chains is rigid
+    assert held.truth_energy == pytest.approx(metrics.energy(val[1][:3, :5], scale=2.0).mean())
+    assert held.reference_step == pytest.approx(metrics.mean_step(val[1][:3, :5], scale=2.0))
+    assert held.horizons_ms == ()                    # 400 ms at 25 fps is frame 9, beyond 5
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        held.bones = np.array([1])
+    again = figures.epoch_figures(model, held, 5, mode="window", block=cb.retention_block)
+    assert again == got
+    # drawn once: a second compute scores the same seeds
+    cb.compute(model)
+    assert cb._seeds is held and ds.calls == 1

@@ -370,3 +370,58 @@ def test_ground_truth_of_every_real_family_scores_zero_ijv_on_rigid_links(bvh_di
     assert gt["err_320ms"] == 0.0                                   # 40 true frames reach 320 ms
     assert gt["retention_worst"] == pytest.approx(1.0)
     assert rep.table["still"]["retention_worst"] == 0.0            # frozen: nothing moves
+
+
+# --- the package's modules ----------------------------------------------------------------------
+def test_every_name_of_the_former_module_is_still_importable_from_motionzoo_evaluation():
+    import motionzoo
+    import motionzoo.evaluation as ev
+    from motionzoo.evaluation import columns, evaluate, report, scoring, seeds
+
+    assert ev.__all__ == ["evaluate_models", "EvaluationReport", "score_motion", "GROUND_TRUTH",
+                          "error_column"]
+    assert ev.evaluate_models is evaluate.evaluate_models is motionzoo.evaluate_models
+    assert ev.EvaluationReport is report.EvaluationReport
+    assert ev.score_motion is scoring.score_motion
+    assert (ev.resolve_data, ev.resolve_bones) == (seeds.resolve_data, seeds.resolve_bones)
+    assert (ev.GROUND_TRUTH, ev.COLUMNS, ev.error_column(80)) == (
+        "ground truth", ("IJV_avg", "IJV_bones", "MID_avg", "Energy_avg", "Energy_std"), "err_80ms")
+    assert ev.COLUMNS is columns.COLUMNS
+    assert (ev.HORIZONS_MS, ev.RETENTION_BLOCK, ev.DEFAULT_FPS) == ((80, 160, 320, 400, 1000), 100, 120.0)
+
+
+def test_a_report_built_by_hand_goes_through_the_writers_and_back(tmp_path):
+    from motionzoo.evaluation import writers
+
+    names = ['say "hi"', GROUND_TRUTH]
+    row = {"IJV_avg": 1.0, "IJV_bones": 2.0, "foot_skate": 0.5, "contact_share": 0.25, "penetration": 0.125,
+           "below_ground": 0.0, "MID_avg": 3.0, "Energy_avg": 4.0, "Energy_std": float("nan"),
+           "err_400ms": 7.0, "retention_worst": 1.0}
+    rep = EvaluationReport(
+        names=names, table={n: dict(row) for n in names},
+        ijv_per_frame={n: np.array([1.0, 2.0]) for n in names},
+        ijv_per_joint={n: np.array([0.5]) for n in names},
+        ijv_per_sample={n: np.array([1.5]) for n in names}, energy={n: np.array([4.0]) for n in names},
+        mid={n: np.array([3.0]) for n in names}, joints=np.array([1]), joint_names=["Spine"],
+        settings={"cm_known": True, "diverged": {names[0]: 3}},
+        retention_per_block={n: np.array([1.0]) for n in names},
+        position_error={n: {400: 7.0} for n in names})
+    md = rep.to_markdown(digits=1).splitlines()
+    # lengths carry the unit, shares and energies do not; NaN prints as nan
+    assert md[2:13] == [
+        '| IJV_avg | 1.0 cm | 1.0 cm |', '| IJV_bones | 2.0 cm | 2.0 cm |',
+        '| foot_skate | 0.5 cm | 0.5 cm |', '| contact_share | 0.2 | 0.2 |',
+        '| penetration | 0.1 cm | 0.1 cm |', '| below_ground | 0.0 | 0.0 |', '| MID_avg | 3.0 cm | 3.0 cm |',
+        '| Energy_avg | 4.0 | 4.0 |', '| Energy_std | nan | nan |', '| err_400ms | 7.0 cm | 7.0 cm |',
+        '| retention_worst | 1.0 | 1.0 |']
+    assert md[-1] == 'say "hi": diverged (NaN or infinite output) at generated frame 3'
+    assert rep.to_csv().splitlines()[1].startswith('"say ""hi""",1.0,2.0,0.5,')
+    assert rep.to_markdown() == writers.markdown(rep) and rep.to_dict() == writers.report_dict(rep)
+    out = rep.save(tmp_path / "hand")
+    assert sorted(p.name for p in out.iterdir()) == ["arrays.npz", "table.csv", "table.json", "table.md"]
+    fields = writers.read_report(out)
+    assert fields["names"] == names and fields["joint_names"] == ["Spine"]
+    assert fields["position_error"] == {n: {400: 7.0} for n in names}
+    assert np.isnan(fields["table"][GROUND_TRUTH]["Energy_std"])      # null in JSON, NaN again
+    back = EvaluationReport(**fields)
+    assert back.to_json() == rep.to_json() and back.to_csv() == rep.to_csv()
