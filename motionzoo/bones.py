@@ -103,3 +103,91 @@ class BoneProjector:
             out[:, idx] = new
         raw = torch.cat([to_features(out), raw[:, 3 * J:]], dim=1)
         return raw * scale + shift if self.affine is not None else raw
+
+
+class BoneLengthLoss:
+    """A loss term that holds predicted links at the target's lengths (``training.bone_loss``).
+
+    Per-feature normalisation divides every coordinate by its spread over the data, which
+    grows along the chain away from the root: a hand's position spreads over tens of
+    centimetres, a finger link is 2-3 cm long. The same normalised error is then many
+    centimetres at the end of a chain, larger than short bones themselves, and nothing in the
+    coordinate-wise MSE ties a joint to its parent. This term compares, per sample and frame,
+    the length of every link ``j -> parents[j]`` in the de-normalised prediction with its
+    length in the target (on rigid links that is the bone's rest length; a link whose length
+    changes in the data is held to the target's, which is still the right value):
+
+        mean over links, frames, samples of ((|p_j - p_parent| - |t_j - t_parent|) / s)^2
+
+    where ``s`` is the mean spread (normaliser scale) of the position features, so the term is
+    in the same normalised units as the MSE and its weight does not depend on the rig's units.
+
+    Args:
+        parents: (K,) parent of each joint of the position block, as indices into the block
+            (-1 for a root); ``LocalRepresentation.kept_parents`` or the skeleton's parents.
+        mean, scale: the normaliser's ``mean_`` and ``scale_`` over all features (raw =
+            normalised * scale + mean), or None when the model sees raw values.
+
+    Example:
+        >>> import numpy as np, torch
+        >>> loss = BoneLengthLoss(np.array([-1, 0]), None, None)
+        >>> t = torch.tensor([[0, 0, 0, 0, 1, 0.0]])       # bone of length 1
+        >>> p = torch.tensor([[0, 0, 0, 0, 3, 0.0]])       # predicted 3 long
+        >>> round(float(loss(t, p)), 4)                      # (3 - 1)^2, one link
+        4.0
+    """
+
+    def __init__(self, parents: Any, mean: Any = None, scale: Any = None) -> None:
+        parents = np.asarray(parents, dtype=np.int64).reshape(-1)
+        self.children = np.flatnonzero(parents >= 0)
+        self.link_parents = parents[self.children]
+        if self.children.size == 0:
+            raise ValueError("BoneLengthLoss: the skeleton has no links (every joint is a root)")
+        n = 3 * parents.size
+        self.n_position_features = n
+        if (mean is None) != (scale is None):
+            raise ValueError("BoneLengthLoss: give both the normaliser's mean and scale, or neither")
+        if mean is not None:
+            mean = np.asarray(mean, dtype=np.float64).reshape(-1)
+            scale = np.asarray(scale, dtype=np.float64).reshape(-1)
+            if mean.size < n or scale.size < n:
+                raise ValueError(f"BoneLengthLoss: {parents.size} joints need {n} position features; "
+                                 f"the normaliser has {mean.size}")
+            mean, scale = mean[:n], scale[:n]
+            self.unit = float(scale.mean())
+        else:
+            self.unit = 1.0
+        self.mean, self.scale = mean, scale
+
+    def lengths(self, y: torch.Tensor) -> torch.Tensor:
+        """(..., D) normalised frames -> (..., links) link lengths in raw units."""
+        x = y[..., :self.n_position_features].float()
+        if self.mean is not None:
+            x = (x * torch.as_tensor(self.scale, dtype=x.dtype, device=x.device)
+                 + torch.as_tensor(self.mean, dtype=x.dtype, device=x.device))
+        P = x.reshape(x.shape[:-1] + (-1, 3))
+        d = P[..., self.children, :] - P[..., self.link_parents, :]
+        return torch.sqrt((d * d).sum(-1) + 1e-12)
+
+    def __call__(self, y_true: torch.Tensor, y_pred: torch.Tensor) -> torch.Tensor:
+        err = (self.lengths(y_pred) - self.lengths(y_true).detach()) / self.unit
+        return (err * err).mean()
+
+    @classmethod
+    def for_conventions(cls, conventions: Any) -> "BoneLengthLoss":
+        """The term for a model's :class:`~motionzoo.conventions.Conventions` (its
+        representation's position block and its normaliser).
+
+        Raises:
+            ValueError: the conventions have no skeleton (no parents to take links from).
+        """
+        if conventions is None or conventions.skeleton is None:
+            raise ValueError("training.bone_loss needs the model's conventions (skeleton and "
+                             "normaliser); fit the model on a MotionSequence (model.fit(train)) or "
+                             "build it with motionzoo.build(name, dataset=train)")
+        rep = conventions.representation
+        parents = rep.kept_parents if rep is not None else np.asarray(conventions.skeleton.parents)
+        norm = conventions.normalizer
+        if norm is None:
+            return cls(parents)
+        return cls(parents, norm.mean_, norm.scale_)

@@ -201,6 +201,22 @@ class MotionModel(keras.Model):
             return self._head(h, inputs[:, -1, :])
         return self._head(h, inputs)
 
+    def compute_loss(self, x=None, y=None, y_pred=None, sample_weight=None, training=True):
+        """The compiled loss, plus ``training.bone_loss`` times the bone-length term
+        (:class:`motionzoo.bones.BoneLengthLoss`) while training, when that weight is set.
+        Validation and evaluation losses stay the compiled loss alone."""
+        loss = super().compute_loss(x, y, y_pred, sample_weight, training=training)
+        weight = self.training_scheme.bone_loss
+        if not (training and weight > 0 and y is not None and y_pred is not None):
+            return loss
+        term = getattr(self, "_bone_term", None)
+        if term is None or term[0] is not self.conventions:
+            from motionzoo.bones import BoneLengthLoss
+
+            term = (self.conventions, BoneLengthLoss.for_conventions(self.conventions))
+            object.__setattr__(self, "_bone_term", term)   # plain data, nothing to track
+        return loss + weight * term[1](y, y_pred)
+
     def _feedback_call(self, inputs, ratio: float):
         """Sequence-mode forward pass in which some input frames are the model's own previous
         predictions (auto-conditioning's blocks, or scheduled sampling's coin per sequence)."""

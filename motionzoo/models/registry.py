@@ -75,7 +75,7 @@ _DATA_OPTIONS = ("representation", "fps", "augment", "root", "up_axis")
 # Fields of the optional `training` and `generation` sections (see models/schemes.py).
 _TRAINING_FIELDS = ("scheme", "ground_truth_frames", "condition_frames", "teacher_forcing_start",
                     "teacher_forcing_end", "decay_epochs", "input_noise", "noise_ramp_epochs",
-                    "monitor")
+                    "monitor", "bone_loss")
 _GENERATION_FIELDS = ("constrain_bones",)
 
 

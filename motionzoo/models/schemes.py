@@ -18,7 +18,10 @@ A zoo entry's ``training:`` section picks one of:
 
 and, with any of them, ``input_noise``: Gaussian noise of this standard deviation (in
 normalised units) added to the input frames, raised linearly from 0 over
-``noise_ramp_epochs`` epochs (the curriculum of Fragkiadaki et al. 2015, ERD).
+``noise_ramp_epochs`` epochs (the curriculum of Fragkiadaki et al. 2015, ERD); and
+``bone_loss``: the weight of a bone-length term added to the training loss
+(:class:`motionzoo.bones.BoneLengthLoss`: predicted link lengths against the target's, in
+de-normalised positions; 0, the default, leaves the loss as the MSE).
 
 The feedback schemes step the recurrent layers one frame at a time (the input of a step
 depends on the previous output), so they cost more per training step than teacher forcing;
@@ -53,6 +56,9 @@ class TrainingScheme:
             :class:`~motionzoo.callbacks.MotionQuality` figure such as ``val_retention_gap``
             (how far generated motion is from the data's) for models judged by free-running
             generation rather than one-step error.
+        bone_loss: weight of the bone-length term added to the training loss (0: off, the
+            default). Needs the model's conventions (``fit`` on a ``MotionSequence`` attaches
+            them); validation loss stays the plain MSE.
     """
 
     scheme: str = "teacher_forcing"
@@ -64,6 +70,7 @@ class TrainingScheme:
     input_noise: float = 0.0
     noise_ramp_epochs: int = 0
     monitor: str = "val_loss"
+    bone_loss: float = 0.0
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -85,6 +92,11 @@ class TrainingScheme:
         self.input_noise = float(self.input_noise)
         if not self.input_noise >= 0.0:
             raise ValueError(f"training.input_noise must be >= 0; got {self.input_noise!r}")
+        if isinstance(self.bone_loss, bool) or not isinstance(self.bone_loss, (int, float)):
+            raise ValueError(f"training.bone_loss must be a number >= 0; got {self.bone_loss!r}")
+        self.bone_loss = float(self.bone_loss)
+        if not self.bone_loss >= 0.0:
+            raise ValueError(f"training.bone_loss must be a number >= 0; got {self.bone_loss!r}")
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any] | None) -> "TrainingScheme":
