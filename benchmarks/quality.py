@@ -35,8 +35,8 @@ from motionzoo.data import MotionSequence
 from motionzoo.data.representation import make_representation
 from motionzoo.data.splits import file_split
 from motionzoo.evaluation import GROUND_TRUTH, evaluate_models
+from motionzoo.runs import load_run, train_run
 from motionzoo.synthesis import generate
-from motionzoo.training import load_run, train_run
 
 DEFAULT_DATA = Path(os.environ.get("MOTIONZOO_BVH_DIR",
                                    Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"))

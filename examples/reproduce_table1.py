@@ -30,7 +30,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     from motionzoo import plots
-    from motionzoo.training import run_splits, train_run
+    from motionzoo.runs import run_splits, train_run
 
     out = Path(args.out)
     overrides = {"units": 16, "window": 40, "step": 20} if args.size == "tiny" else {}

@@ -54,7 +54,7 @@ _EXPORTS = {
     "TrainingSchedule": "motionzoo.callbacks",
 }
 _SUBMODULES = ("bvh", "data", "datasets", "models", "metrics", "callbacks", "synthesis",
-               "evaluation", "plots", "cli", "presets", "conventions", "training", "export")
+               "evaluation", "plots", "cli", "presets", "conventions", "runs", "training", "export")
 
 __all__ = sorted(_EXPORTS) + list(_SUBMODULES) + ["BackendError", "__version__"]
 

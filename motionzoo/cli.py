@@ -31,8 +31,7 @@ from motionzoo.export import GENERATED_FORMATS, save_generated
 from motionzoo.models import build, list_models, model_config, valid_overrides
 from motionzoo.models.registry import ConfigError
 from motionzoo.presets import describe, is_preset_dir, list_presets, load, preset_card, preset_seed
-from motionzoo.synthesis import generate, prepare_seed
-from motionzoo.training import (
+from motionzoo.runs import (
     RunError,
     TrainingInterrupted,
     check_writable,
@@ -44,6 +43,7 @@ from motionzoo.training import (
     run_splits,
     train_run,
 )
+from motionzoo.synthesis import generate, prepare_seed
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130

@@ -20,8 +20,8 @@ from motionzoo.datasets import make_synthetic
 from motionzoo.evaluation import evaluate_models
 from motionzoo.export import save_generated
 from motionzoo.presets import list_presets, load_preset, preset_seed, quality_rows
+from motionzoo.runs import run_splits, train_run
 from motionzoo.synthesis import generate, seed_window
-from motionzoo.training import run_splits, train_run
 
 #: The model whose generation the GIF and the BVH show.
 HEADLINE = "lstm3_long_small"

@@ -11,7 +11,7 @@ import pytest
 
 import motionzoo
 from motionzoo.cli import main, parse_overrides
-from motionzoo.training import TrainingInterrupted, load_run, train_run
+from motionzoo.runs import TrainingInterrupted, load_run, train_run
 
 TINY = ["units=8", "window=30", "step=15"]
 
@@ -119,7 +119,7 @@ def test_interrupt_before_the_first_epoch_promises_nothing(tmp_path, synthetic_p
 
 def test_interrupt_while_loading_data_says_nothing_was_saved(tmp_path, synthetic_paths,
                                                               monkeypatch, capsys):
-    import motionzoo.training as training
+    import motionzoo.runs.plan as training
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -281,7 +281,7 @@ def test_bad_override_values_are_named(override, message, tmp_path, synthetic_pa
 
 
 def test_cm_per_unit_is_checked_in_python_too(tmp_path, synthetic_paths):
-    from motionzoo.training import RunError
+    from motionzoo.runs import RunError
 
     with pytest.raises(RunError, match=r"cm_per_unit must be a positive finite number, found nan"):
         train_run("lstm1_small", tmp_path / "r", data=synthetic_paths, cm_per_unit=float("nan"))

@@ -22,7 +22,7 @@ import motionzoo
 from motionzoo import distributed
 from motionzoo.cli import main
 from motionzoo.data import MotionSequence
-from motionzoo.training import RunError, load_run
+from motionzoo.runs import RunError, load_run
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["units=8", "window=30", "step=15"]
@@ -129,7 +129,7 @@ def test_one_process_world_and_no_op_helpers(monkeypatch):
 
 def test_a_global_batch_the_processes_cannot_share_is_refused_before_any_write(monkeypatch,
                                                                                tmp_path):
-    from motionzoo import training
+    from motionzoo.runs import plan as training
 
     monkeypatch.setenv("WORLD_SIZE", "3")   # world() reads it; nothing is initialised
     monkeypatch.setenv("RANK", "0")

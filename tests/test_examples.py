@@ -10,7 +10,7 @@ from PIL import Image
 
 import motionzoo
 from motionzoo.demo import DEMO_MODELS, run_demo
-from motionzoo.training import train_run
+from motionzoo.runs import train_run
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

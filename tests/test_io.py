@@ -44,7 +44,7 @@ def test_every_file_of_a_run_its_evaluation_and_figures_goes_through_a_temporary
     import motionzoo
     from motionzoo import plots
     from motionzoo.evaluation import evaluate_models
-    from motionzoo.training import run_splits, train_run
+    from motionzoo.runs import run_splits, train_run
 
     written = []
     real_open = io.open

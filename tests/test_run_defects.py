@@ -13,9 +13,12 @@ import numpy as np
 import pytest
 import yaml
 
-import motionzoo.training as training
+import motionzoo.runs as training
 from motionzoo.cli import main
-from motionzoo.training import RunError, RunLock, load_run, train_run
+from motionzoo.runs import RunError, RunLock, load_run, train_run
+from motionzoo.runs import callbacks as run_callbacks
+from motionzoo.runs import directory as run_directory
+from motionzoo.runs import train as run_train
 
 TINY = dict(units=8, window=30, step=15)
 
@@ -55,8 +58,8 @@ def test_quality_settings_are_recorded_and_resume_uses_them(run_copy, monkeypatc
     saved = yaml.safe_load((run_copy / "config.yaml").read_text())["training"]
     assert (saved["quality_frames"], saved["quality_seeds"]) == (10, 2)
     seen = []
-    make = training._motion_quality
-    monkeypatch.setattr(training, "_motion_quality",
+    make = run_train._motion_quality
+    monkeypatch.setattr(run_train, "_motion_quality",
                         lambda val, frames, seeds: seen.append((frames, seeds)) or make(val, frames, seeds))
     train_run("lstm1_small", run_copy, resume=True, epochs=4, verbose=0)
     assert seen == [(10, 2)]   # the run's own, not the defaults (60, 8)
@@ -136,19 +139,19 @@ def test_a_crash_between_model_keras_and_last_keras_leaves_model_keras_as_state_
         run_copy, monkeypatch):
     _make_best_unbeatable_after(run_copy)   # epoch 4 will be the best: it writes the best model
     before = (run_copy / "model.keras").read_bytes()
-    save = training._save_model
+    save = run_callbacks._save_model
 
     def crash_at_last(model, path):
         if path.name == "last.keras":
             raise SystemExit("killed before last.keras")
         save(model, path)
 
-    monkeypatch.setattr(training, "_save_model", crash_at_last)
+    monkeypatch.setattr(run_callbacks, "_save_model", crash_at_last)
     with pytest.raises(SystemExit):
         train_run("lstm1_small", run_copy, resume=True, epochs=4, verbose=0)
     assert (run_copy / "model.keras").read_bytes() == before    # not ahead of state.json
     assert _state(run_copy)["epochs_done"] == 3
-    monkeypatch.setattr(training, "_save_model", save)
+    monkeypatch.setattr(run_callbacks, "_save_model", save)
     train_run("lstm1_small", run_copy, resume=True, epochs=4, verbose=0)
     assert not list(run_copy.glob(".model.pending-*"))         # the stale pending file is gone
     assert _state(run_copy)["kept_epoch"] == 4
@@ -163,10 +166,10 @@ def test_a_crash_after_state_json_names_the_pending_best(run_copy, monkeypatch):
             raise SystemExit("killed before the rename")
         replace(src, dst)
 
-    monkeypatch.setattr(training.os, "replace", crash_at_rename)
+    monkeypatch.setattr(run_callbacks.os, "replace", crash_at_rename)
     with pytest.raises(SystemExit):
         train_run("lstm1_small", run_copy, resume=True, epochs=4, verbose=0)
-    monkeypatch.setattr(training.os, "replace", replace)
+    monkeypatch.setattr(run_callbacks.os, "replace", replace)
     state = _state(run_copy)
     assert (state["kept_epoch"], state["best_pending"]) == (4, ".model.pending-4.keras")
     pending = keras.saving.load_model(run_copy / ".model.pending-4.keras")
@@ -182,7 +185,7 @@ def test_a_truncated_keras_file_is_not_called_missing(run_copy):
     data = (run_copy / "last.keras").read_bytes()
     (run_copy / "last.keras").write_bytes(data[:100])
     with pytest.raises(RunError) as info:
-        training._load_model(run_copy / "last.keras")
+        run_directory._load_model(run_copy / "last.keras")
     assert "File not found" not in str(info.value)
     assert "the file is there, 100 bytes, but is not a .keras zip archive: truncated" in str(info.value)
 
@@ -207,7 +210,7 @@ def test_a_lock_that_is_a_directory_is_named(tmp_path):
 # ------------------------------------------------------------------ #21 time budget
 def test_the_time_budget_stops_only_between_epochs(tmp_path, synthetic_paths, monkeypatch):
     clock = [0.0]
-    monkeypatch.setattr(training, "time", SimpleNamespace(perf_counter=lambda: clock[0]))
+    monkeypatch.setattr(run_callbacks, "time", SimpleNamespace(perf_counter=lambda: clock[0]))
 
     class Tick(keras.callbacks.Callback):   # every batch takes 1 "second"
         def on_train_batch_end(self, batch, logs=None):

@@ -13,9 +13,11 @@ import numpy as np
 import pytest
 import yaml
 
-import motionzoo.training as training
+import motionzoo.runs as training
 from motionzoo.cli import main
-from motionzoo.training import RunError, RunLock, load_run, run_splits, train_run
+from motionzoo.runs import RunError, RunLock, load_run, run_splits, train_run
+from motionzoo.runs import callbacks as run_callbacks
+from motionzoo.runs import train as run_train
 
 TINY = dict(units=8, window=30, step=15)
 TINY_ARGS = ["units=8", "window=30", "step=15"]
@@ -172,7 +174,7 @@ def test_the_lock_is_released_when_training_fails(run_copy):
 def test_state_json_is_written_after_the_checkpoint_it_describes(tmp_path, synthetic_paths,
                                                                monkeypatch):
     writes = []
-    save, write = training._save_model, training._write_json
+    save, write = run_callbacks._save_model, run_callbacks._write_json
 
     def logged_save(model, path):
         save(model, path)
@@ -184,16 +186,16 @@ def test_state_json_is_written_after_the_checkpoint_it_describes(tmp_path, synth
         write(path, data)
         writes.append(path.name)
 
-    monkeypatch.setattr(training, "_save_model", logged_save)
-    monkeypatch.setattr(training, "_write_json", logged_write)
+    monkeypatch.setattr(run_callbacks, "_save_model", logged_save)
+    monkeypatch.setattr(run_callbacks, "_write_json", logged_write)
     out = tmp_path / "run"
     with pytest.raises(SystemExit):
         train_run("lstm1_small", out, data=synthetic_paths, epochs=3, overrides=TINY, verbose=0)
     assert writes[-1] == "last.keras" and writes.count("state.json") == 1
     assert writes.index("state.json") > writes.index("last.keras")
     assert json.loads((out / "state.json").read_text())["epochs_done"] == 1
-    monkeypatch.setattr(training, "_save_model", save)
-    monkeypatch.setattr(training, "_write_json", write)
+    monkeypatch.setattr(run_callbacks, "_save_model", save)
+    monkeypatch.setattr(run_callbacks, "_write_json", write)
     # last.keras and history.csv hold epoch 2, state.json does not: resume after epoch 2
     with pytest.warns(UserWarning, match="was not updated after epoch 2"):
         train_run("lstm1_small", out, resume=True, epochs=3, verbose=0)
@@ -354,13 +356,13 @@ def test_overwrite_keeps_the_old_run_until_the_first_epoch_of_the_new_one_finish
     assert not info.value.resumable
     assert _snapshot(run_copy) == before and _staging_left(run_copy) == []
     # Ctrl-C before training starts (reading the data)
-    real = training._plan_splits
+    real = run_train._plan_splits
 
     def interrupted(*args, **kwargs):
         real(*args, **kwargs)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(training, "_plan_splits", interrupted)
+    monkeypatch.setattr(run_train, "_plan_splits", interrupted)
     with pytest.raises(training.TrainingInterrupted, match="still holds the previous run"):
         train_run("lstm1_small", run_copy, synthetic=True, overwrite=True, epochs=1,
                   overrides=TINY, verbose=0)
@@ -493,7 +495,7 @@ def test_evaluate_refuses_a_run_trained_on_another_runs_test_files(base_run, syn
 
 
 def test_evaluate_refuses_a_preset_on_its_own_training_takes(bvh_dir, tmp_path, capsys):
-    card = json.loads((Path(training.__file__).parent / "presets" / "lstm3_small" /
+    card = json.loads((Path(training.__file__).parents[1] / "presets" / "lstm3_small" /
                        "card.json").read_text())
     take = bvh_dir / "bandai_namco_dataset1" / card["training"]["train_files"][0]
     assert main(["evaluate", "--preset", "lstm3_small", "--data", str(take), "--out",

@@ -25,6 +25,22 @@ def test_training_is_reachable_as_an_attribute_without_library_modules_importing
     assert "training" in dir(motionzoo)
 
 
+def test_motionzoo_training_is_a_deprecated_alias_of_motionzoo_runs(monkeypatch):
+    import importlib
+
+    import motionzoo.runs as runs
+    from motionzoo.runs import directory, plan, train
+
+    monkeypatch.delitem(sys.modules, "motionzoo.training", raising=False)
+    with pytest.warns(DeprecationWarning, match="motionzoo.training is deprecated.*motionzoo.runs"):
+        training = importlib.import_module("motionzoo.training")
+    assert (training.train_run, training.load_run, training.run_splits) == \
+        (runs.train_run, runs.load_run, runs.run_splits)
+    assert training.RunError is runs.RunError and training._Plan is plan._Plan
+    assert training._load_model is directory._load_model and training._train_locked is train._train_locked
+    assert {"runs", "training"} <= set(motionzoo._SUBMODULES)
+
+
 def test_resolve_config_is_public_and_returns_a_copy():
     cfg = resolve_config("lstm3")
     cfg["architecture"]["units"] = 1
@@ -41,6 +57,8 @@ PACKAGE_DIR = Path(motionzoo.__file__).resolve().parent
 #: above; modules not named here are the library (layer 0). docs/architecture.md states this.
 LAYERS = {
     "motionzoo.training": 1, "motionzoo.presets": 1, "motionzoo.presets._make": 1,
+    **{f"motionzoo.runs{m}": 1 for m in ("", ".errors", ".checks", ".directory", ".lock", ".callbacks",
+                                         ".staging", ".fingerprint", ".plan", ".follower", ".train")},
     "motionzoo.demo": 2, "motionzoo.cli": 3, "motionzoo.__main__": 3,
 }
 

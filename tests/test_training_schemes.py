@@ -177,7 +177,7 @@ def test_generate_in_local_representation_integrates_root_motion():
 
 
 def test_a_run_can_pick_its_best_epoch_by_generated_motion(tmp_path):
-    from motionzoo.training import load_run, train_run
+    from motionzoo.runs import load_run, train_run
 
     paths = [str(p) for p in motionzoo.datasets.make_synthetic(tmp_path / "data", n_files=3,
                                                               n_frames=480, seed=0)]

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import motionzoo  # noqa: F401  (torch backend)
 from motionzoo.presets._make import file_split, make_preset
-from motionzoo.training import load_run
+from motionzoo.runs import load_run
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_BVH = Path(os.environ.get("MOTIONZOO_BVH_DIR", REPO.parent / "shared" / "data" / "bvh"))

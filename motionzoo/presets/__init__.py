@@ -265,14 +265,14 @@ def load(path_or_preset: str | os.PathLike) -> Any:
     Raises:
         PresetError: neither an existing file or directory nor a known preset (the message lists
             the presets), or a corrupt preset.
-        motionzoo.training.RunError: a run directory or ``.keras`` file that cannot be read.
+        motionzoo.runs.RunError: a run directory or ``.keras`` file that cannot be read.
 
     Example:
         >>> model = motionzoo.load("lstm3_long_small")                  # a shipped preset  # doctest: +SKIP
         >>> model = motionzoo.load("runs/long")                         # a run directory   # doctest: +SKIP
         >>> model = motionzoo.load("runs/long/model.keras")             # a .keras file     # doctest: +SKIP
     """
-    from motionzoo.training import BEST_MODEL, LAST_MODEL, _load_model, load_run
+    from motionzoo.runs.directory import BEST_MODEL, LAST_MODEL, _load_model, load_run
 
     path = Path(path_or_preset)
     if path.is_file():

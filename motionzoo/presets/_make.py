@@ -171,7 +171,7 @@ def make_preset(run_dir: str | os.PathLike, name: str, *, out_root: str | os.Pat
     from motionzoo.data import MotionSequence
     from motionzoo.evaluation import GROUND_TRUTH, evaluate_models
     from motionzoo.models import build
-    from motionzoo.training import load_run
+    from motionzoo.runs import load_run
 
     run = load_run(run_dir)
     state_path = Path(run_dir) / "state.json"
