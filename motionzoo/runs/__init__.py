@@ -66,7 +66,6 @@ Example:
 """
 from __future__ import annotations
 
-from motionzoo.runs.callbacks import _Checkpoint, _HistoryCSV, _ResumableEarlyStopping, _TimeBudget
 from motionzoo.runs.checks import check_config
 from motionzoo.runs.directory import (
     BEST_MODEL,
@@ -96,7 +95,6 @@ from motionzoo.runs.plan import (
     read_splits,
     run_splits,
 )
-from motionzoo.runs.staging import _Place
 from motionzoo.runs.train import train_run
 
 __all__ = [
@@ -105,4 +103,3 @@ __all__ = [
     "TrainingDiverged", "TrainingInterrupted", "check_config", "check_writable", "data_fingerprint",
     "describe_run", "load_run", "make_splits", "overlap_lines", "read_splits", "run_splits", "train_run",
 ]
-_INTERNAL = (_Checkpoint, _HistoryCSV, _ResumableEarlyStopping, _TimeBudget, _Place)   # for tests
