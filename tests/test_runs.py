@@ -521,3 +521,22 @@ def test_overwrite_of_the_current_directory(run_copy, monkeypatch):
     train_run("lstm1_small", ".", synthetic=True, overwrite=True, epochs=1, overrides=TINY,
               quality_seeds=0, verbose=0)
     assert _epochs(run_copy) == [0] and _staging_left(run_copy) == []
+
+
+def test_the_run_keeps_the_whole_list_of_skipped_short_files(tmp_path, synthetic_paths):
+    # issue 21 #23: the warning shows the first few names and says where the full list is
+    short = []
+    for i in range(5):
+        lines = Path(synthetic_paths[0]).read_text().splitlines()
+        at = next(k for k, line in enumerate(lines) if line.startswith("Frames:"))
+        lines[at] = "Frames: 10"
+        path = tmp_path / f"short_{i}.bvh"
+        path.write_text("\n".join(lines[:at + 2 + 10]) + "\n")
+        short.append(str(path))
+    with pytest.warns(UserWarning, match=r"skipped 5 file\(s\) shorter than window \+ 1 = 31 frames: 10 "
+                                         r"frames long: short_0.bvh \(10 frames\), .* and 2 more \(the "
+                                         r"full list: .*skipped_files.txt in a run directory\)"):
+        run = train_run("lstm1_small", tmp_path / "run", data=synthetic_paths + short, epochs=1,
+                        overrides=TINY, quality_seeds=0, verbose=0)
+    listed = (run.directory / "skipped_files.txt").read_text().splitlines()
+    assert listed == [f"{p} (10 frames)" for p in short]

@@ -28,12 +28,14 @@ HISTORY = "history.csv"
 STATE = "state.json"
 METRICS = "metrics.json"
 SPLITS = "splits.json"
+#: The data files left out for being shorter than a window plus its target, one a line.
+SKIPPED = "skipped_files.txt"
 LOCK = ".lock"
 SYNTHETIC_DATA = "synthetic_data"
 #: Files that make a directory a trained run (training into it needs resume or overwrite).
 _TRAINED_FILES = (BEST_MODEL, LAST_MODEL, STATE, METRICS)
 _RUN_FILES = (RUN_CONFIG, BEST_MODEL, LAST_MODEL, NORMALIZER, SKELETON, HISTORY, STATE, METRICS,
-              SPLITS)
+              SPLITS, SKIPPED)
 #: An epoch's new best model until ``state.json`` names it (``{epoch}`` 1-based; see
 #: :class:`_Checkpoint`).
 PENDING_BEST = ".model.pending-{epoch}.keras"

@@ -32,6 +32,7 @@ from motionzoo.runs.directory import (
     NORMALIZER,
     RUN_CONFIG,
     SKELETON,
+    SKIPPED,
     SPLITS,
     STATE,
     Run,
@@ -229,7 +230,7 @@ def _motion_quality(val_ds, n_frames: int, n_seeds: int):
 def _start_run(directory: Path, plan: _Plan, train_ds: Any,
                windows: dict) -> tuple[keras.Model, list[dict]]:
     """Step 3 of a new run: build the model and write the run's artefacts (normaliser,
-    skeleton, config.yaml, splits.json) before the first epoch, into the run's place (the
+    skeleton, config.yaml, splits.json, skipped_files.txt) before the first epoch, into the run's place (the
     staging folder while ``overwrite`` replaces a run)."""
     directory = plan.place.directory if plan.place is not None else directory
     # the run's seed also fixes the initial weights and the training schemes' noise
@@ -248,6 +249,10 @@ def _start_run(directory: Path, plan: _Plan, train_ds: Any,
     plan.training["windows"] = windows
     if plan.splits is not None:
         _write_json(directory / SPLITS, plan.splits)
+    skipped = list(getattr(train_ds, "skipped", None) or [])
+    if skipped:   # the warning names the first few; the run keeps the whole list
+        with atomic_open(directory / SKIPPED, "w", encoding="utf-8") as handle:
+            handle.write("".join(f"{line}\n" for line in skipped))
     with atomic_open(directory / RUN_CONFIG, "w") as handle:
         handle.write(dump_yaml({"config": plan.config, "training": plan.training}))
     return net, []
