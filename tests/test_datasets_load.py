@@ -493,7 +493,8 @@ def test_a_response_larger_than_registered_is_stopped_at_the_registered_size(ser
         load("big", cache_dir=tmp_path, verbose=0)
     message = str(info.value)
     if announce:
-        assert "the server announced 3,000,000 bytes (Content-Length) for a file registered at 1,000" in message
+        assert "the server announced 3,000,000 bytes (Content-Length) for a file registered at 1,000" \
+            in message
     else:
         assert "the server sent more than the registered 1,000 bytes" in message
         assert "failed after 1,001 bytes of 1,000" in message
@@ -518,7 +519,8 @@ def test_an_unverified_archive_that_is_html_is_set_aside_and_fetched_again(serve
     use_registry(_corpus("html", (RemoteFile(f"{base}/c.zip", "c.zip", None, None, True),), verified=False))
     with pytest.raises(motionzoo.datasets.DatasetError) as info:
         load("html", cache_dir=tmp_path, allow_unverified=True, verbose=0)
-    assert "expected a zip or tar archive" in str(info.value) and "moved aside to c.zip.bad-" in str(info.value)
+    message = str(info.value)
+    assert "expected a zip or tar archive" in message and "moved aside to c.zip.bad-" in message
     assert not (tmp_path / "html" / "c.zip").exists()
     handler.files["/c.zip"] = _zip(tiny_bvh)       # the server recovers: the retry downloads again
     with pytest.warns(UserWarning):
