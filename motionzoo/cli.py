@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import itertools
 import math
 import os
 import re
@@ -18,7 +19,7 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
-from motionzoo import distributed, plots
+from motionzoo import distributed, plots, synthesis
 from motionzoo._io import load_yaml
 from motionzoo.bvh import BVHError
 from motionzoo.bvh.axes import UP_AXES
@@ -27,7 +28,7 @@ from motionzoo.data.sequence import turn_up_axis
 from motionzoo.datasets import synthetic_skeleton
 from motionzoo.demo import DEMO_MODELS, run_demo
 from motionzoo.evaluation import evaluate_models
-from motionzoo.export import GENERATED_FORMATS, save_generated
+from motionzoo.export import GENERATED_FORMATS, STREAMED_FORMATS, save_generated, stream_generated
 from motionzoo.models import build, list_models, model_config, valid_overrides
 from motionzoo.models.registry import ConfigError
 from motionzoo.presets import describe, is_preset_dir, list_presets, load, preset_card, preset_seed
@@ -601,14 +602,32 @@ def cmd_generate(args: argparse.Namespace) -> int:
     # positions exactly as generated (BVH writing fits rotations to them). .bvh and .npz go
     # back into the seed's axes (and a .bvh keeps the seed's static rotations and rest);
     # the .gif is drawn upright, in the model's.
-    generated = generate(model, seed[None], args.frames, mode=args.mode, fix_feet=args.fix_feet)[0]
-    whole = np.concatenate([seed, generated]) if args.include_seed else generated
-    gif = out.suffix.lower() in plots.VIDEO_FORMATS                # drawn: .gif or .mp4
-    save_generated(out, whole if gif else prepared.to_seed_axes(whole),
-                   seed_frames=len(seed) if args.include_seed else 0,
-                   skeleton=prepared.skeleton if gif else prepared.seed_skeleton, fps=fps,
-                   cm_per_unit=conv.cm_per_unit, reference=prepared.reference(args.include_seed),
-                   views=args.view, up=conv.up_axis)
+    if out.suffix.lower() in STREAMED_FORMATS and not args.fix_feet:
+        # .bvh / .npz are written part by part: memory holds one part, the disk the whole take
+        parts = synthesis.generate_chunks(model, seed[None], args.frames, chunk=synthesis.STREAM_CHUNK,
+                                          mode=args.mode)
+        head = [seed[None]] if args.include_seed else []
+        stream_generated(out, (prepared.to_seed_axes(part[0]) for part in itertools.chain(head, parts)),
+                         args.frames + (len(seed) if args.include_seed else 0),
+                         seed_frames=len(seed) if args.include_seed else 0,
+                         skeleton=prepared.seed_skeleton, fps=fps, cm_per_unit=conv.cm_per_unit,
+                         reference=prepared.reference(args.include_seed))
+    else:
+        try:
+            generated = generate(model, seed[None], args.frames, mode=args.mode,
+                                 fix_feet=args.fix_feet)[0]
+        except ValueError as error:
+            if args.fix_feet and "of memory is available" in str(error):
+                raise CLIError(f"{str(error).removeprefix('generate: ')}. --fix-feet needs the whole "
+                               f"take in memory (without it .bvh and .npz are written in parts)") from None
+            raise
+        whole = np.concatenate([seed, generated]) if args.include_seed else generated
+        gif = out.suffix.lower() in plots.VIDEO_FORMATS                # drawn: .gif or .mp4
+        save_generated(out, whole if gif else prepared.to_seed_axes(whole),
+                       seed_frames=len(seed) if args.include_seed else 0,
+                       skeleton=prepared.skeleton if gif else prepared.seed_skeleton, fps=fps,
+                       cm_per_unit=conv.cm_per_unit, reference=prepared.reference(args.include_seed),
+                       views=args.view, up=conv.up_axis)
     if prepared.converted:
         print(f"the seed stands along {prepared.up_axis} (the model's up axis is "
               f"{prepared.model_up_axis}): generated in the model's axes, written back in the seed's")

@@ -33,7 +33,7 @@ import contextlib
 import os
 import warnings
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
 import keras
 import numpy as np
@@ -44,10 +44,15 @@ from motionzoo._progress import resolve_verbose, stdout_is_terminal
 from motionzoo.layout import to_features, to_joints
 from motionzoo.models.stepper import FrameStepper
 
-__all__ = ["generate", "seed_window", "prepare_seed", "SeedWindow", "save_npz", "load_npz", "MODES",
-           "GenerationDiverged"]
+__all__ = ["generate", "generate_chunks", "seed_window", "prepare_seed", "SeedWindow", "save_npz",
+           "save_npz_chunks", "load_npz", "MODES", "GenerationDiverged", "STREAM_CHUNK",
+           "check_output_size", "check_disk_space"]
 
 MODES = ("auto", "window", "stateful")
+
+#: Frames per part when a take is generated and written in parts (generate_chunks, and the CLI's
+#: .bvh / .npz output): the memory bound applies to one part.
+STREAM_CHUNK = 10_000
 
 # verbose="auto" shows a progress bar when stdout is a terminal and the run
 # costs at least this many recurrent time steps (window: frames x T per chunk).
@@ -113,20 +118,18 @@ def _identity(y):
     return y
 
 
-def _window_chunk(model, x, n_frames: int, progbar, done: int, post=_identity):
-    """Paper scheme on one chunk: (B, T, D) tensor -> list of n_frames (B, D) tensors."""
-    out, dim = [], int(x.shape[-1])
-    for i in range(n_frames):
+def _window_frames(model, x, post=_identity):
+    """Paper scheme: (B, T, D) tensor -> an endless iterator of (B, D) predicted frames."""
+    dim, first = int(x.shape[-1]), True
+    while True:
         y = _last_frame(model(x, training=False))
-        if i == 0:
+        if first:
             _check_prediction(y, dim)
+            first = False
         y = post(y)
-        out.append(y)
+        yield y
         # drop the oldest frame, append the prediction
         x = ops.concatenate([x[:, 1:], ops.expand_dims(y, 1)], axis=1)
-        if progbar is not None:
-            progbar.update(done + i + 1)
-    return out
 
 
 def _sequence_states(model, x):
@@ -160,8 +163,10 @@ def _sequence_states(model, x):
     return states
 
 
-def _stateful_chunk(model, x, n_frames: int, progbar, done: int, post=_identity):
-    """Seed once through ``step``, then one ``step`` per new frame carrying the state."""
+def _stateful_frames(model, x, post=_identity):
+    """Seed once through ``step``, then one ``step`` per new frame carrying the state: an endless
+    iterator of (B, D) frames (the state lives in the iterator, so parts taken from it in turn
+    continue one another exactly)."""
     batch, length = int(x.shape[0]), int(x.shape[1])
     states = _sequence_states(model, x[:, :-1]) if length > 1 else None
     if states is not None:
@@ -171,11 +176,10 @@ def _stateful_chunk(model, x, n_frames: int, progbar, done: int, post=_identity)
         y = None
         for t in range(length):
             y, states = model.step(x[:, t], states)
-    out = [post(_check_prediction(_last_frame(y), int(x.shape[-1])))]
-    if progbar is not None:
-        progbar.update(done + 1)
+    last = post(_check_prediction(_last_frame(y), int(x.shape[-1])))
+    yield last
     # the frames after the first on raw weights (same numbers, ~2x faster) where the model allows
-    stepper = FrameStepper.from_model(model, batch) if n_frames > 1 else None
+    stepper = FrameStepper.from_model(model, batch)
     if stepper is not None:
         stepper.set_states(states)
         step = stepper
@@ -184,11 +188,9 @@ def _stateful_chunk(model, x, n_frames: int, progbar, done: int, post=_identity)
             nonlocal states
             y, states = model.step(frame, states)
             return y
-    for i in range(1, n_frames):
-        out.append(post(_last_frame(step(out[-1]))))
-        if progbar is not None:
-            progbar.update(done + i + 1)
-    return out
+    while True:
+        last = post(_last_frame(step(last)))
+        yield last
 
 
 def generate(
@@ -310,6 +312,21 @@ def generate(
         seed, skeleton, fps = prepared.frames, prepared.skeleton, prepared.fps
     else:
         seed, joint_layout = _features_seed(model, conv, seed)
+    representation, parents = _model_representation(conv, representation, parents, skeleton)
+    frames = _generate_arrays(model, seed, n_frames, mode=mode, batch_size=batch_size,
+                              normalizer=normalizer, verbose=verbose,
+                              representation=representation, parents=parents,
+                              constrain_bones=constrain_bones)
+    if fix_feet:
+        frames = _fix_feet(frames, seed, conv, skeleton, parents, fps)
+    if not motion_seed:
+        return to_joints(frames) if joint_layout else frames
+    whole = np.concatenate([seed, frames]) if include_seed else frames
+    return prepared.to_motion(whole, include_seed=include_seed)
+
+
+def _model_representation(conv: Any, representation: Any, parents: Any, skeleton: Any) -> tuple[Any, Any]:
+    """The representation object and parents generation uses: the arguments, else the model's."""
     if isinstance(representation, str):
         from motionzoo.data.representation import make_representation
 
@@ -321,16 +338,76 @@ def generate(
     if parents is None:
         parents = conv.parents if conv is not None and conv.skeleton is not None else (
             None if skeleton is None else skeleton.parents)
-    frames = _generate_arrays(model, seed, n_frames, mode=mode, batch_size=batch_size,
-                              normalizer=normalizer, verbose=verbose,
-                              representation=representation, parents=parents,
-                              constrain_bones=constrain_bones)
-    if fix_feet:
-        frames = _fix_feet(frames, seed, conv, skeleton, parents, fps)
-    if not motion_seed:
-        return to_joints(frames) if joint_layout else frames
-    whole = np.concatenate([seed, frames]) if include_seed else frames
-    return prepared.to_motion(whole, include_seed=include_seed)
+    return representation, parents
+
+
+def generate_chunks(
+    model: Any,
+    seed: Any,
+    n_frames: int,
+    *,
+    chunk: int | None = None,
+    mode: str = "auto",
+    batch_size: int = 32,
+    normalizer: Any = None,
+    verbose: Any = "auto",
+    representation: Any = None,
+    parents: Any = None,
+    constrain_bones: bool | None = None,
+) -> Iterator[np.ndarray]:
+    """:func:`generate` on an array seed, ``chunk`` frames at a time: for takes longer than memory.
+
+    The parts continue one another exactly as one :func:`generate` call makes the take: the
+    recurrent state (or the window) carries on between them, the bone projector
+    (``constrain_bones``) runs on every frame, and a representation's root motion is integrated
+    on from where the last part left it (to float64 rounding; a representation object other than
+    :class:`motionzoo.data.representation.LocalRepresentation` is decoded in one part). Only one
+    part of output is held at a time, so :func:`check_output_size` bounds the part, not the take.
+    Everything is checked when this is called, before the first frame is generated; feet are not
+    fixed (:func:`motionzoo.feet.fix_feet` needs whole contacts: use :func:`generate`).
+
+    Args:
+        model, seed, n_frames, mode, batch_size, normalizer, verbose, representation, parents,
+            constrain_bones: as :func:`generate` with an array seed (a Motion / BVH seed: take its
+            window with :func:`prepare_seed` first).
+        chunk: frames per part (>= 1); default :data:`STREAM_CHUNK` (10,000).
+
+    Returns:
+        an iterator of float32 parts in the seed's layout: (N, k, 3J) for (N, T, 3J) seeds,
+        (k, 3J) for one (T, 3J) window, (N, k, J, 3) / (k, J, 3) for joint-position seeds, in raw
+        units; the k add up to ``n_frames``.
+
+    Raises:
+        ValueError: as :func:`generate`, at the call; :class:`GenerationDiverged` from the part
+            in which frames become non-finite (its ``frames`` are that part).
+
+    Example:
+        >>> for part in generate_chunks(model, seed, 1_000_000, chunk=10_000):   # doctest: +SKIP
+        ...     handle.write(part.tobytes())
+    """
+    from motionzoo.conventions import get_conventions
+
+    conv = get_conventions(model)
+    if normalizer is None and conv is not None:
+        normalizer = conv.normalizer
+    if _is_motion_seed(seed):
+        raise ValueError("generate_chunks: the seed must be an array of global positions; take a "
+                         "Motion / BVH seed's window with motionzoo.synthesis.prepare_seed(model, "
+                         "seed).frames first")
+    seed, joint_layout = _features_seed(model, conv, seed)
+    representation, parents = _model_representation(conv, representation, parents, None)
+    single = np.ndim(seed) == 2
+    parts = _generate_chunks(model, seed, n_frames, chunk=STREAM_CHUNK if chunk is None else chunk,
+                             mode=mode, batch_size=batch_size, normalizer=normalizer, verbose=verbose,
+                             representation=representation, parents=parents,
+                             constrain_bones=constrain_bones)
+    next(parts)                                      # every check, before the first frame
+
+    def shaped():
+        for part in parts:
+            part = part[0] if single else part
+            yield to_joints(part) if joint_layout else part
+    return shaped()
 
 
 def _fix_feet(frames: np.ndarray, seed: np.ndarray, conv: Any, skeleton: Any, parents: Any,
@@ -601,7 +678,23 @@ def _generate_arrays(
     parents: Any = None,
     constrain_bones: bool | None = None,
 ) -> np.ndarray:
-    """:func:`generate` on array seeds with every convention given explicitly."""
+    """:func:`generate` on array seeds with every convention given explicitly: the whole take in
+    memory (bounded by :func:`check_output_size`), as one part of :func:`_generate_chunks`."""
+    parts = _generate_chunks(model, seed, n_frames, chunk=None, mode=mode, batch_size=batch_size,
+                             normalizer=normalizer, verbose=verbose, representation=representation,
+                             parents=parents, constrain_bones=constrain_bones)
+    shape = next(parts)                     # the output's (N, n_frames, 3J), once checked
+    out = [part for part in parts]
+    result = out[0] if len(out) == 1 else np.empty(shape, dtype=np.float32)
+    return result[0] if np.ndim(seed) == 2 else result
+
+
+def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normalizer, verbose,
+                     representation, parents, constrain_bones):
+    """The generation core: first the output shape (N, n_frames, 3J), then (N, k, 3J) float32 global
+    frames, ``chunk`` frames at a time (None: all in one), continuing one another exactly: the
+    recurrent state (or the window) of every seed batch lives on between the parts, and the root
+    motion of a representation is integrated on from where the last part left it."""
     if mode not in MODES:
         raise ValueError(f"generate: mode must be one of {MODES}; found {mode!r}")
     if isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 0:
@@ -610,7 +703,9 @@ def _generate_arrays(
     if isinstance(batch_size, bool) or int(batch_size) != batch_size or batch_size < 1:
         raise ValueError(f"generate: batch_size must be an integer >= 1; found {batch_size!r}")
     batch_size = int(batch_size)
-    arr, single = _check_seed(seed)
+    if chunk is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
+        raise ValueError(f"generate: chunk must be an integer >= 1 frames; found {chunk!r}")
+    arr, _ = _check_seed(seed)
     if mode == "auto":
         mode = "stateful" if _supports_stateful(model) else "window"
     elif mode == "stateful" and not _supports_stateful(model):
@@ -632,48 +727,100 @@ def _generate_arrays(
     projector = None
     if constrain_bones:
         projector = _projector(arr, representation, parents, normalizer, dim)
-    raw_seed = arr
+    carry = None if representation is None else _RootCarry(representation, arr, anchor)
+    if carry is not None and not carry.exact:
+        chunk = None                 # a representation this module cannot continue: one part
     if normalizer is not None:
         arr = normalizer.transform(arr)
     arr = np.ascontiguousarray(arr, dtype=np.float32)
-    check_output_size(n_frames, n_seeds, max(dim, global_dim))
-    result = np.empty((n_seeds, n_frames, dim), dtype=np.float32)
+    chunk = n_frames if chunk is None else min(int(chunk), n_frames)
+    check_output_size(chunk, n_seeds, max(dim, global_dim))
+    yield (n_seeds, n_frames, global_dim)
     if n_frames == 0 or n_seeds == 0:
-        result = result if representation is None else np.empty((n_seeds, n_frames, global_dim), np.float32)
-        return result[0] if single else result
+        return
 
-    n_chunks = -(-n_seeds // batch_size)
+    n_batches = -(-n_seeds // batch_size)
     per_frame = length if mode == "window" else 1
-    work = n_chunks * (n_frames * per_frame + (length if mode == "stateful" else 0))
+    work = n_batches * (n_frames * per_frame + (length if mode == "stateful" else 0))
     show = _resolve_verbose(verbose, work)
-    progbar = (keras.utils.Progbar(n_chunks * n_frames, verbose=show, unit_name="frame")
+    progbar = (keras.utils.Progbar(n_batches * n_frames, verbose=show, unit_name="frame")
                if show else None)
-    run_chunk = _window_chunk if mode == "window" else _stateful_chunk
-
+    run = _window_frames if mode == "window" else _stateful_frames
+    runners = []
     with _no_grad():
-        for c, start in enumerate(range(0, n_seeds, batch_size)):
+        for start in range(0, n_seeds, batch_size):
             x = ops.convert_to_tensor(arr[start:start + batch_size])
             post = _identity if projector is None else projector.select(slice(start, start + batch_size))
-            frames = run_chunk(model, x, n_frames, progbar, c * n_frames, post)
-            # one device -> host transfer per chunk
-            out = ops.convert_to_numpy(ops.stack(frames, axis=1))
-            result[start:start + batch_size] = out
-    if normalizer is not None:
-        result = np.asarray(normalizer.inverse_transform(result), dtype=np.float32)
-    if representation is not None:
-        # integrate the root motion from the seed's first frame through seed and generation
-        whole = representation.decode(np.concatenate([raw_seed, result], axis=1), anchor)
-        result = np.ascontiguousarray(whole[:, length:], dtype=np.float32)
-    bad = ~np.isfinite(result).all(axis=-1)                         # (N, F)
-    if bad.any():
-        sample, frame = np.unravel_index(int(np.flatnonzero(bad.reshape(-1))[0]), bad.shape)
-        first = int(bad.any(axis=0).argmax())
-        raise GenerationDiverged(
-            f"generate: the model's output became NaN or infinite at generated frame {first} "
-            f"(sequence {int(sample)} at frame {int(frame)}); nothing after it is motion. Train "
-            f"longer or with a lower learning rate, or check the model",
-            frame=first, frames=result[0] if single else result)
-    return result[0] if single else result
+            runners.append(run(model, x, post))
+    done = 0
+    for first in range(0, n_frames, chunk):
+        k = min(chunk, n_frames - first)
+        result = np.empty((n_seeds, k, dim), dtype=np.float32)
+        with _no_grad():
+            for b, runner in enumerate(runners):
+                frames = []
+                for _ in range(k):
+                    frames.append(next(runner))
+                    done += 1
+                    if progbar is not None:
+                        progbar.update(done)
+                # one device -> host transfer per batch and part
+                result[b * batch_size:(b + 1) * batch_size] = ops.convert_to_numpy(ops.stack(frames, axis=1))
+        if normalizer is not None:
+            result = np.asarray(normalizer.inverse_transform(result), dtype=np.float32)
+        if carry is not None:
+            result = np.ascontiguousarray(carry.decode(result), dtype=np.float32)
+        bad = ~np.isfinite(result).all(axis=-1)                     # (N, k)
+        if bad.any():
+            sample, frame = np.unravel_index(int(np.flatnonzero(bad.reshape(-1))[0]), bad.shape)
+            at = first + int(bad.any(axis=0).argmax())
+            raise GenerationDiverged(
+                f"generate: the model's output became NaN or infinite at generated frame {at} "
+                f"(sequence {int(sample)} at frame {first + int(frame)}); nothing after it is motion. "
+                f"Train longer or with a lower learning rate, or check the model",
+                frame=at, frames=result[0] if np.ndim(seed) == 2 else result)
+        yield result
+
+
+class _RootCarry:
+    """Decodes a representation's features part by part as one decode of the whole take would.
+
+    :meth:`LocalRepresentation.decode` integrates the root motion (facing and ground position)
+    from the anchor of its first frame; a part is decoded from the last frame before it with the
+    anchor integrated up to that frame (the same sums, continued). Another representation
+    object is decoded in one part (``exact`` False: the generation is not split).
+    """
+
+    def __init__(self, representation: Any, seed_features: np.ndarray, anchor: np.ndarray) -> None:
+        from motionzoo.data.representation import LocalRepresentation
+
+        self.rep, self.prev, self.anchor = representation, seed_features, anchor
+        self.exact = type(representation) is LocalRepresentation
+
+    def decode(self, features: np.ndarray) -> np.ndarray:
+        window = np.concatenate([self.prev, features], axis=1)
+        whole = self.rep.decode(window, self.anchor)
+        out = whole[:, self.prev.shape[1]:]
+        if self.exact:
+            self.anchor = self._anchor_at_end(window)
+            self.prev = window[:, -1:]
+        return out
+
+    def _anchor_at_end(self, f: np.ndarray) -> np.ndarray:
+        """The anchor of ``f``'s last frame: decode's facing and ground sums up to it."""
+        from motionzoo.data.representation import _rotate
+
+        nk = len(self.rep.kept)
+        f = np.asarray(f, dtype=np.float64)
+        va, vb, turn = f[..., 3 * nk], f[..., 3 * nk + 1], f[..., 3 * nk + 2].copy()
+        turn[..., 0] = 0.0
+        yaw = self.anchor[..., 2:3] + np.cumsum(turn, axis=-1)
+        wa, wb = _rotate(va[..., 1:], vb[..., 1:], yaw[..., :-1], inverse=True)
+        anchor = np.array(self.anchor, dtype=np.float64)
+        anchor[..., 0] += np.cumsum(wa, axis=-1)[..., -1]
+        anchor[..., 1] += np.cumsum(wb, axis=-1)[..., -1]
+        anchor[..., 2] = yaw[..., -1]
+        return anchor
 
 
 def _check_input_shape(model: Any, shape: tuple, global_dim: int, representation: Any) -> None:
@@ -730,6 +877,36 @@ def check_output_size(n_frames: int, n_seeds: int, n_features: int) -> None:
                          f"need about {need / 2**30:,.1f} GiB; {have / 2**30:.1f} GiB of memory is "
                          f"available, so at most {have // per_frame:,} frames fit: ask for fewer "
                          f"frames (or generate in parts, continuing from the last window)")
+
+
+def disk_free(folder: str | os.PathLike) -> int:
+    """Bytes free on the file system that holds ``folder``."""
+    import shutil
+
+    return int(shutil.disk_usage(folder).free)
+
+
+def check_disk_space(path: str | os.PathLike, n_frames: int, bytes_per_frame: int) -> None:
+    """Refuse, before anything is generated, a file written in parts that cannot fit on its disk.
+
+    Args:
+        path: the file to write (its folder's file system is checked).
+        n_frames: frames to write.
+        bytes_per_frame: about how many bytes one frame takes in the file.
+
+    Raises:
+        ValueError: naming the file, the size needed, the space free and the most frames that fit.
+
+    Example:
+        >>> check_disk_space("long.npz", 10**6, 66 * 4)                    # doctest: +SKIP
+    """
+    folder = Path(path).parent if str(Path(path).parent) else Path(".")
+    need, have = int(n_frames) * int(bytes_per_frame), disk_free(folder)
+    if bytes_per_frame and need > have:
+        raise ValueError(f"generate: {path}: {int(n_frames):,} frames take about {need / 2**30:,.1f} GiB "
+                         f"in the file; {have / 2**30:.1f} GiB is free in {folder}, so at most "
+                         f"{have // int(bytes_per_frame):,} frames fit: ask for fewer frames or "
+                         f"write elsewhere")
 
 
 class GenerationDiverged(ValueError):
@@ -822,35 +999,110 @@ def save_npz(
     if n_joints is not None and pos.shape[-2] != n_joints:
         raise ValueError(f"save_npz: positions have {pos.shape[-2]} joints but "
                          f"joint_names/parents name {n_joints}")
-    if not (fps > 0):
-        raise ValueError(f"save_npz: fps must be > 0; found {fps!r}")
     if not np.isfinite(pos).all():
         raise ValueError(f"save_npz: positions contain NaN or infinity (first at frame "
                          f"{int(np.argwhere(~np.isfinite(pos))[0][-3])}); not writing {path}")
-    if not 0 <= int(seed_frames) <= pos.shape[-3]:
-        raise ValueError(f"save_npz: seed_frames must be in [0, {pos.shape[-3]}]; "
-                         f"found {seed_frames!r}")
-    data: dict[str, np.ndarray] = {
-        "positions": pos.astype(np.float32),
-        "fps": np.float64(fps),
-        "seed_frames": np.int64(seed_frames),
-    }
+    data = {"positions": pos.astype(np.float32),
+            **_npz_meta("save_npz", pos.shape[-3], pos.shape[-2], fps=fps, joint_names=joint_names,
+                        parents=parents, seed_frames=seed_frames, cm_per_unit=cm_per_unit)}
+    path = Path(path)
+    with atomic_open(path, "wb") as fh:
+        np.savez(fh, **data)
+    return path
+
+
+def _npz_meta(who: str, n_frames: int, n_joints: int, *, fps: float, joint_names: Any, parents: Any,
+              seed_frames: int, cm_per_unit: Any) -> dict[str, np.ndarray]:
+    """The arrays a generated ``.npz`` holds beside ``positions``, checked."""
+    if not (fps > 0):
+        raise ValueError(f"{who}: fps must be > 0; found {fps!r}")
+    if joint_names is not None and len(joint_names) != n_joints:
+        raise ValueError(f"{who}: positions have {n_joints} joints but joint_names name {len(joint_names)}")
+    if not 0 <= int(seed_frames) <= n_frames:
+        raise ValueError(f"{who}: seed_frames must be in [0, {n_frames}]; found {seed_frames!r}")
+    data: dict[str, np.ndarray] = {"fps": np.float64(fps), "seed_frames": np.int64(seed_frames)}
     if joint_names is not None:
         data["joint_names"] = np.asarray([str(n) for n in joint_names], dtype=str)
     if parents is not None:
         par = np.asarray(parents, dtype=np.int64)
-        if par.shape != (pos.shape[-2],):
-            raise ValueError(f"save_npz: parents must have one entry per joint "
-                             f"({pos.shape[-2]}); found shape {par.shape}")
+        if par.shape != (n_joints,):
+            raise ValueError(f"{who}: parents must have one entry per joint "
+                             f"({n_joints}); found shape {par.shape}")
         data["parents"] = par
     if cm_per_unit is not None:
         from motionzoo.metrics import check_scale
 
-        data["cm_per_unit"] = np.float64(check_scale(cm_per_unit, "save_npz", "cm_per_unit"))
+        data["cm_per_unit"] = np.float64(check_scale(cm_per_unit, who, "cm_per_unit"))
+    return data
 
+
+def save_npz_chunks(
+    path: str | os.PathLike,
+    chunks: Iterable[np.ndarray],
+    n_frames: int,
+    n_joints: int,
+    *,
+    fps: float,
+    joint_names: Sequence[str] | None = None,
+    parents: Sequence[int] | None = None,
+    seed_frames: int = 0,
+    cm_per_unit: float | None = None,
+) -> Path:
+    """:func:`save_npz` for one sequence that comes in parts, holding one part at a time.
+
+    The ``positions`` member (float32 (n_frames, J, 3)) is written as a ``.npy`` whose header
+    announces the final shape, then each part's bytes as it comes, inside a zip written member
+    by member: the file is the one :func:`save_npz` writes for the whole take (:func:`load_npz`
+    and ``numpy.load`` read it alike). The write is atomic: an exception from a part, a
+    non-finite value, or parts that do not add up to ``n_frames`` leave no file behind.
+
+    Args:
+        path: destination.
+        chunks: parts of (k, 3J) or (k, J, 3) positions, in order.
+        n_frames: the frames the parts add up to.
+        n_joints: J.
+        fps, joint_names, parents, seed_frames, cm_per_unit: as :func:`save_npz`.
+
+    Returns:
+        The path written.
+
+    Example:
+        >>> save_npz_chunks("long.npz", generate_chunks(model, seed, 10**6), 10**6, 22,
+        ...                 fps=30)                                           # doctest: +SKIP
+    """
+    import zipfile
+
+    n_frames, n_joints = int(n_frames), int(n_joints)
+    meta = _npz_meta("save_npz", n_frames, n_joints, fps=fps, joint_names=joint_names,
+                     parents=parents, seed_frames=seed_frames, cm_per_unit=cm_per_unit)
     path = Path(path)
-    with atomic_open(path, "wb") as fh:
-        np.savez(fh, **data)
+    header = {"descr": np.lib.format.dtype_to_descr(np.dtype("<f4")), "fortran_order": False,
+              "shape": (n_frames, n_joints, 3)}
+    with atomic_open(path, "wb") as fh, zipfile.ZipFile(fh, "w", allowZip64=True) as zf:
+        with zf.open("positions.npy", "w", force_zip64=True) as member:
+            np.lib.format.write_array_header_1_0(member, header)
+            done = 0
+            for part in chunks:
+                part = np.asarray(part)
+                if not np.issubdtype(part.dtype, np.number) or part.size % (3 * n_joints):
+                    raise ValueError(f"save_npz: a part of shape {part.shape} is not (k, {3 * n_joints}) "
+                                     f"or (k, {n_joints}, 3) positions; not writing {path}")
+                part = part.astype("<f4").reshape(-1, n_joints, 3)
+                if not np.isfinite(part).all():
+                    raise ValueError(f"save_npz: positions contain NaN or infinity (first at frame "
+                                     f"{done + int(np.argwhere(~np.isfinite(part))[0][0])}); not "
+                                     f"writing {path}")
+                if done + len(part) > n_frames:
+                    raise ValueError(f"save_npz: the parts hold more than the {n_frames} frames "
+                                     f"announced; not writing {path}")
+                member.write(part.tobytes())
+                done += len(part)
+            if done != n_frames:
+                raise ValueError(f"save_npz: the parts hold {done} frames, {n_frames} were "
+                                 f"announced; not writing {path}")
+        for name, value in meta.items():
+            with zf.open(f"{name}.npy", "w") as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
     return path
 
 

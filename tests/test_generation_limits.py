@@ -21,7 +21,7 @@ def test_available_memory_is_a_plausible_number():
 
 
 def test_the_cli_refuses_a_billion_frames_in_one_line(tmp_path, capsys):
-    out = tmp_path / "x.npz"
+    out = tmp_path / "x.gif"     # drawn from the whole take (a .bvh/.npz is streamed: test_streaming)
     code = main(["generate", "--preset", "lstm3_long_small", "--frames", "1000000000", "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 1 and not out.exists()

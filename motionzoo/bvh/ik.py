@@ -168,7 +168,7 @@ class _Reference:
 
     Joints are matched by name; a written joint the reference lacks has no reference (rest)."""
 
-    def __init__(self, reference: Any, skeleton: Any, n_frames: int) -> None:
+    def __init__(self, reference: Any, skeleton: Any, n_frames: int, first: int = 0) -> None:
         if not isinstance(reference, Motion):
             raise TypeError(f"positions_to_bvh: reference must be a Motion; found "
                             f"{type(reference).__name__}")
@@ -193,7 +193,7 @@ class _Reference:
         lookup = {n: i for i, n in enumerate(rsk.names)}
         self.index = [lookup.get(n, -1) for n in skeleton.names]
         self.parents = np.asarray(skeleton.parents)
-        self.frames = np.minimum(np.arange(n_frames), reference.n_frames - 1)
+        self.frames = np.minimum(first + np.arange(n_frames), reference.n_frames - 1)
         self.extent = max(float(np.ptp(self.pos.reshape(-1, 3), axis=0).max()), 1e-12)
 
     def has(self, j: int) -> bool:
@@ -298,7 +298,9 @@ def _carriers(skeleton: Any, pos: np.ndarray | None, ref: _Reference | None) -> 
     return frozenset(out)
 
 
-def positions_to_channels(positions: Any, skeleton: Any, reference: Any = None) -> np.ndarray:
+def positions_to_channels(positions: Any, skeleton: Any, reference: Any = None, *,
+                          first_frame: int = 0, previous: Any = None,
+                          carriers: Sequence[str] | None = None) -> np.ndarray:
     """Solve BVH channel values (F, C) for world positions on ``skeleton``.
 
     Args:
@@ -309,6 +311,13 @@ def positions_to_channels(positions: Any, skeleton: Any, reference: Any = None) 
             ``positions``, and frames past its end use its last frame): the rotation of a
             joint whose children all carry their own translation, of a leaf, and the twist
             of a joint with one child. None: the rest pose there (0 degrees, no twist).
+        first_frame: for a take solved in parts, the frame of the whole take that
+            ``positions[0]`` is (its reference frame is ``reference``'s frame ``first_frame``).
+        previous: for a take solved in parts, the (C,) channels written for the frame before
+            ``positions[0]``: frames past the reference's end are unwrapped on from it, so Euler
+            angles stay continuous across the parts (None: the first part).
+        carriers: for a take solved in parts, the joints whose translation is carried
+            (:func:`translation_carriers` of the first part), so every part decides alike.
 
     Returns:
         float64 (F, C) channel values in file column order (positions in the
@@ -324,8 +333,11 @@ def positions_to_channels(positions: Any, skeleton: Any, reference: Any = None) 
     pos = _as_positions(positions, n_joints)
     n_frames = pos.shape[0]
     children = _children(parents)
-    ref = None if reference is None else _Reference(reference, skeleton, n_frames)
-    carriers = _carriers(skeleton, pos, ref)
+    first_frame = int(first_frame)
+    ref = None if reference is None else _Reference(reference, skeleton, n_frames, first_frame)
+    carriers = _carriers(skeleton, pos, ref) if carriers is None else frozenset(
+        names.index(n) for n in carriers)
+    previous = None if previous is None else np.asarray(previous, dtype=np.float64).reshape(-1)
 
     layout = skeleton.layout()
     rot_index, rot_perm, pos_index = layout["rot_index"], layout["rot_perm"], layout["pos_index"]
@@ -379,8 +391,10 @@ def positions_to_channels(positions: Any, skeleton: Any, reference: Any = None) 
 
         if n_rot:
             order = "".join("XYZ"[a] for a in rot_perm[j])
+            prev = None if previous is None else np.where(rot_cols >= 0, previous[np.maximum(rot_cols, 0)],
+                                                          0.0)
             angles = _continuous(matrix_to_euler(parent_t @ glob[j], order),
-                                 None if ref is None else ref.angles(j, order))
+                                 None if ref is None else ref.angles(j, order), first_frame, prev)
             keep = rot_cols >= 0
             out[:, rot_cols[keep]] = angles[:, keep]
             if n_rot < 3:
@@ -396,15 +410,19 @@ def positions_to_channels(positions: Any, skeleton: Any, reference: Any = None) 
     return out
 
 
-def _continuous(angles: np.ndarray, ref_angles: np.ndarray | None) -> np.ndarray:
+def _continuous(angles: np.ndarray, ref_angles: np.ndarray | None, first: int = 0,
+                previous: np.ndarray | None = None) -> np.ndarray:
     """Euler angles (F, 3) free of 360-degree jumps: on the reference's branch (each angle within
     180 degrees of the reference's, so a round trip writes the file's own values) for the frames
-    it covers, and unwrapped from there on."""
-    if ref_angles is None:
-        return np.unwrap(angles, period=360.0, axis=0)
-    n = min(len(angles), len(ref_angles))
+    it covers, and unwrapped from there on. ``angles[0]`` is frame ``first`` of the take, and
+    ``previous`` (3,) the angles written for the frame before it (a take solved in parts)."""
+    n = 0 if ref_angles is None else max(min(len(angles), len(ref_angles) - first), 0)
+    if n == 0:
+        if previous is None:
+            return np.unwrap(angles, period=360.0, axis=0)
+        return np.unwrap(np.concatenate([previous[None], angles]), period=360.0, axis=0)[1:]
     out = angles.copy()
-    ref = ref_angles[:n]
+    ref = ref_angles[first:first + n]
     near = ref + (angles[:n] - ref + 180.0) % 360.0 - 180.0
     # the same rotation as (a + 180, 180 - b, c + 180): take whichever lies nearer the reference's
     other = angles[:n] + np.array([180.0, 0.0, 180.0])

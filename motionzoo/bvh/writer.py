@@ -3,13 +3,15 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
 from motionzoo._io import atomic_open
 from motionzoo.bvh.motion import Motion
+from motionzoo.bvh.skeleton import Skeleton
 
-__all__ = ["write_bvh"]
+__all__ = ["write_bvh", "write_bvh_chunks"]
 
 # Indentation is cosmetic (readers go by braces); capping it keeps a file of a very deep
 # hierarchy linear in its size instead of quadratic.
@@ -47,17 +49,74 @@ def write_bvh(path: str | os.PathLike, motion: Motion, precision: int = 6) -> No
         fh.write(text)
 
 
+def write_bvh_chunks(path: str | os.PathLike, skeleton: Skeleton, frame_time: float, n_frames: int,
+                     chunks: Iterable[np.ndarray], precision: int = 6) -> None:
+    """Write a BVH file whose motion comes in parts: the header first, then each part's lines.
+
+    Only one part is held at a time, so a take of any length is written in the memory of one
+    part. The write is atomic as :func:`write_bvh`'s: an exception (from a part or from the
+    iterator) or a part count that does not add up to ``n_frames`` leaves no file behind.
+
+    Args:
+        path: destination file.
+        skeleton: the skeleton written in the header.
+        frame_time: seconds per frame (> 0).
+        n_frames: the frame count the header announces; the parts must add up to it.
+        chunks: (k, C) channel values per part, in file column order.
+        precision: decimals for offsets and channel values (0-15).
+
+    Raises:
+        ValueError: as :func:`write_bvh`, naming the take's frame of a non-finite value, or
+            parts that do not add up to ``n_frames``.
+
+    Example:
+        >>> write_bvh_chunks("long.bvh", skeleton, 1 / 30, 20000, parts)   # doctest: +SKIP
+    """
+    precision = int(precision)
+    if not 0 <= precision <= 15:
+        raise ValueError(f"precision must be between 0 and 15 decimals, got {precision}")
+    if not float(frame_time) > 0:
+        raise ValueError(f"frame_time must be > 0 seconds; found {frame_time!r}")
+    n_frames, width = int(n_frames), int(skeleton.n_channels)
+    head = _header(skeleton, n_frames, float(frame_time), precision)
+    with atomic_open(Path(path), "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(head)
+        done = 0
+        for part in chunks:
+            part = np.asarray(part, dtype=np.float64).reshape(-1, width)
+            if done + len(part) > n_frames:
+                raise ValueError(f"{path}: the parts hold more than the {n_frames} frames the "
+                                 f"header announces")
+            fh.write(_lines(part, precision, done))
+            done += len(part)
+        if done != n_frames:
+            raise ValueError(f"{path}: the parts hold {done} frames, the header announces {n_frames}")
+
+
 def _format(motion: Motion, precision: int) -> str:
-    sk = motion.skeleton
+    return (_header(motion.skeleton, motion.n_frames, motion.frame_time, precision)
+            + _lines(motion.channels, precision))
+
+
+def _lines(channels: np.ndarray, precision: int, first: int = 0) -> str:
+    """Motion lines of (F, C) channel values; ``first`` is the take's frame of row 0 (for errors)."""
+    if not np.all(np.isfinite(channels)):
+        r, c = np.argwhere(~np.isfinite(channels))[0]
+        raise ValueError(f"cannot write non-finite channel values: frame {first + r}, column {c} is "
+                         f"{channels[r, c]}")
+    F, C = channels.shape
+    if F == 0 or C == 0:
+        return "\n" * F if C == 0 else ""
+    # One C-level %-format over all values: no Python loop over frames.
+    row = " ".join([f"%.{precision}f"] * C) + "\n"
+    return (row * F) % tuple(channels.ravel().tolist())
+
+
+def _header(sk: Skeleton, n_frames: int, frame_time: float, precision: int) -> str:
     for jname in sk.names:
         if not jname or any(ch.isspace() for ch in jname) or any(ch in "{}" for ch in jname):
             raise ValueError(f"joint name {jname!r} cannot be written to BVH: expected a "
                              f"non-empty name without whitespace or braces")
-    channels = motion.channels
-    if not np.all(np.isfinite(channels)):
-        r, c = np.argwhere(~np.isfinite(channels))[0]
-        raise ValueError(f"cannot write non-finite channel values: frame {r}, column {c} is "
-                         f"{channels[r, c]}")
     num = f"%.{precision}f"
 
     def vec(v: np.ndarray) -> str:
@@ -104,12 +163,5 @@ def _format(motion: Motion, precision: int) -> str:
                 lines.extend([f"{ind}\tEnd Site", f"{ind}\t{{",
                               f"{ind}\t\tOFFSET {vec(sk.end_sites[j])}", f"{ind}\t}}"])
             lines.append(ind + "}")
-    F, C = channels.shape
-    lines += ["MOTION", f"Frames: {F}", f"Frame Time: {motion.frame_time!r}"]
-    head = "\n".join(lines) + "\n"
-    if F == 0 or C == 0:
-        return head + ("\n" * F if C == 0 else "")
-    # One C-level %-format over all values: no Python loop over frames.
-    row = " ".join([num] * C) + "\n"
-    body = (row * F) % tuple(channels.ravel().tolist())
-    return head + body
+    lines += ["MOTION", f"Frames: {n_frames}", f"Frame Time: {frame_time!r}"]
+    return "\n".join(lines) + "\n"
