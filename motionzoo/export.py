@@ -38,6 +38,9 @@ def save_generated(path: str | os.PathLike, positions: np.ndarray, *, fps: float
                    views: tuple[str, ...] = ("front", "side", "top"), up: str = "y") -> Path:
     """Write generated positions (F, 3J) in the format ``path``'s extension names.
 
+    (A take too long to hold in memory: :func:`stream_generated` writes ``.bvh`` / ``.npz`` from
+    parts; ``motionzoo generate`` does so for those two.)
+
     ``.bvh`` fits joint rotations to the positions on ``skeleton`` (``positions_to_bvh``),
     ``.gif`` and ``.mp4`` animate the skeleton (:func:`motionzoo.plots.animate_skeleton`: links
     from the skeleton and the seed, real time at up to 30 fps, the seed frames blue; ``.mp4``

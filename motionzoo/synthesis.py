@@ -231,7 +231,9 @@ def generate(
             (``motionzoo.build(name, dataset=train)``, ``model.fit(train)`` on a
             ``MotionSequence``, ``motionzoo.load``); without them generate raises
             :class:`motionzoo.conventions.ConventionsError` saying how to attach them.
-        n_frames: how many frames to generate per seed (>= 0).
+        n_frames: how many frames to generate per seed (>= 0); the whole take is held in memory
+            (:func:`check_output_size` refuses one that cannot fit): for longer takes, generate
+            them in parts with :func:`generate_chunks`.
         mode: ``"window"`` (the paper's scheme, re-runs the whole window per frame),
             ``"stateful"`` (one recurrent step per frame; about T times faster), or
             ``"auto"`` (the default): stateful when the model offers ``step`` and
@@ -876,7 +878,8 @@ def check_output_size(n_frames: int, n_seeds: int, n_features: int) -> None:
         raise ValueError(f"generate: {n_frames:,} frames of {n_seeds} seed(s) x {n_features} values "
                          f"need about {need / 2**30:,.1f} GiB; {have / 2**30:.1f} GiB of memory is "
                          f"available, so at most {have // per_frame:,} frames fit: ask for fewer "
-                         f"frames (or generate in parts, continuing from the last window)")
+                         f"frames, or write a .bvh / .npz, which is generated and written in parts "
+                         f"(motionzoo.synthesis.generate_chunks)")
 
 
 def disk_free(folder: str | os.PathLike) -> int:
