@@ -50,7 +50,6 @@ def _zup_seed(tmp_path):
     return path
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("zup", [False, True])
 def test_streamed_npz_equals_the_one_shot_file(preset, tmp_path, monkeypatch, zup):
     seed_path = _zup_seed(tmp_path) if zup else preset_seed("lstm3_long_small")
@@ -77,7 +76,6 @@ def test_streamed_npz_equals_the_one_shot_file(preset, tmp_path, monkeypatch, zu
     assert np.linalg.norm(hips[-1] - hips[0]) > 0.05 * extent
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("include_seed", [False, True])
 def test_streamed_bvh_equals_the_one_shot_file(preset, tmp_path, monkeypatch, include_seed):
     seed_path = preset_seed("lstm3_long_small")
@@ -162,7 +160,6 @@ def test_streamed_files_of_a_global_model_equal_the_one_shot_files(synthetic_tak
     np.testing.assert_allclose(b.skeleton.offsets, a.skeleton.offsets, atol=1e-9)
 
 
-@pytest.mark.slow
 def test_a_take_too_large_for_memory_in_one_piece_is_still_written_in_parts(preset, tmp_path,
                                                                               monkeypatch, capsys):
     per_frame = 66 * synthesis._BYTES_PER_VALUE
@@ -223,3 +220,24 @@ def test_drawings_are_not_streamed(tmp_path):
         stream_generated(tmp_path / "x.gif", iter([]), 0, fps=30)
     with pytest.raises(ValueError, match="array of global positions"):
         generate_chunks(None, preset_seed("lstm3_long_small"), 10)
+
+
+def test_divergence_is_reported_at_the_takes_frame_from_the_part_it_happens_in():
+    class Drifting:
+        """Any callable mapping (B, T, D) to the next frame: +1 per frame, NaN from the 121st on."""
+
+        calls = 0
+
+        def __call__(self, x, training=False):
+            Drifting.calls += 1
+            y = x[:, -1] + 1.0
+            return y * float("nan") if Drifting.calls > 120 else y
+
+    seed = np.zeros((10, 6), np.float32)
+    parts = generate_chunks(Drifting(), seed, 200, chunk=50)
+    got = [next(parts), next(parts)]
+    np.testing.assert_allclose(np.concatenate(got)[:, 0], np.arange(1, 101))   # the window goes on
+    with pytest.raises(synthesis.GenerationDiverged) as info:
+        next(parts)
+    assert info.value.frame == 120 and "generated frame 120" in str(info.value)
+    assert info.value.frames.shape == (50, 6) and np.isfinite(info.value.frames[:20]).all()
