@@ -166,10 +166,65 @@ def draw_strip(tags: list[str], family: str, out: Path, png: Path, start: int = 
     print(f"[rigs] {png}")
 
 
+def spread(family: str) -> None:
+    """Why bone error grows along the chain: per joint of the training data, the bone length, the
+    spread (std, cm, mean over axes) of its ``local`` coordinates, which is the normaliser's
+    scale for them, and the spread of its offset from its parent."""
+    from motionzoo.data.representation import make_representation
+
+    spec = corpus(family)
+    ds = MotionSequence(spec["train"], window=1, step=1000, normalize=False, shuffle=False, fps=30,
+                        joints=spec["joints"], joint_map=spec["joint_map"], verbose=False)
+    X, cm = np.concatenate(ds._store.arrays), spec["cm_per_unit"]
+    rep = make_representation("local", ds.joint_names, ds.parents)
+    nk, kp = len(rep.kept), rep.kept_parents
+    L = rep.encode(X)[0][:, :3 * nk].reshape(-1, nk, 3)
+    rel = L - L[:, np.where(kp >= 0, kp, np.arange(nk))]
+    std, rel_std = L.std(0).mean(-1) * cm, rel.std(0).mean(-1) * cm
+    bone = np.linalg.norm(rel, axis=-1).mean(0) * cm
+    print(f"{family}: {len(X)} training frames at 30 fps")
+    print("| joint | links from the root | bone (cm) | spread of its local coordinates (cm) | "
+          "spread of its offset from the parent (cm) |")
+    print("|---|---:|---:|---:|---:|")
+    depth = np.zeros(len(ds.parents), dtype=int)
+    for j, p in enumerate(ds.parents):
+        depth[j] = depth[p] + 1 if p >= 0 else 0
+    for k, j in enumerate(rep.kept):
+        if kp[k] >= 0:
+            print(f"| {ds.joint_names[j]} | {depth[j]} | {bone[k]:.1f} | {std[k]:.1f} | {rel_std[k]:.1f} |")
+
+
+def summary(out: Path) -> None:
+    """One Markdown row per finished run in ``out``: the figures, IJV over the links with a
+    non-zero rest length, and IJV by depth along the chain (1-3, 4-6, 7+ links from the root)."""
+    print("| run | family | epochs | IJV_bones | IJV non-zero links | zero-length links | depth 1-3 | "
+          "4-6 | 7+ | MID (data) | retention per 100-frame block | 10,000 frames: finite, retention "
+          "per 1000 (min-max) |")
+    print("|---" * 12 + "|")
+    for path in sorted(out.glob("*/rigs*.json")):
+        r = json.loads(path.read_text())
+        label = f"{r['tag']} ({r.get('which', 'kept')} ep {r.get('epoch', '?')})"
+        links = r["links"]
+
+        def mean(rows):
+            return f"{np.mean([x['ijv_cm'] for x in rows]):.2f}" if rows else "-"
+        nonzero = [x for x in links if x["rest_cm"] > 0.5]
+        zero = [x for x in links if x["rest_cm"] <= 0.5]
+        by_depth = [mean([x for x in links if lo <= x["depth"] <= hi])
+                    for lo, hi in ((1, 3), (4, 6), (7, 99))]
+        long = r["long"]
+        print(f"| {label} | {r['family']} | {r['epochs']} | {r['IJV_bones']:.2f} | {mean(nonzero)} | "
+              f"{mean(zero)} ({len(zero)}) | {' | '.join(by_depth)} | {r['MID']:.1f} ({r['MID_data']:.1f}) | "
+              f"{' '.join(f'{b:.2f}' for b in r['retention_blocks'])} | {long['finite']}, "
+              f"{min(long['retention_per_1000']):.2f}-{max(long['retention_per_1000']):.2f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--family", default="cmu", choices=("cmu", "bandai_small", "bandai"))
-    ap.add_argument("--tag", required=True, help="run name under --out")
+    ap.add_argument("--tag", required=True,
+                    help="run name under --out ('summary': the table of all runs; 'spread': the data's "
+                    "coordinate spread per joint)")
     ap.add_argument("--out", type=Path, default=Path("runs/rigs"))
     ap.add_argument("--epochs", type=int, default=80, help="epochs to train (candidates compare by epochs)")
     ap.add_argument("--seconds", type=float, default=1800.0, help="training time cap (a safety net)")
@@ -183,6 +238,10 @@ def main() -> None:
                     help="only draw a pose strip PNG of the runs named by --tag (comma-separated)")
     ap.add_argument("overrides", nargs="*", metavar="KEY=VALUE")
     args = ap.parse_args()
+    if args.tag == "summary":
+        return summary(args.out)
+    if args.tag == "spread":
+        return spread(args.family)
     if args.strip is not None:
         return draw_strip(args.tag.split(","), args.family, args.out, args.strip)
     import yaml
@@ -205,51 +264,63 @@ def main() -> None:
                         quality_frames=200, quality_seeds=spec["quality_seeds"], verbose=2,
                         cm_per_unit=spec["cm_per_unit"], overwrite=True)
     train_s = time.perf_counter() - t
+    if args.reuse and (run_dir / "rigs.json").is_file():       # the training time of the run itself
+        train_s = json.loads((run_dir / "rigs.json").read_text())["train_seconds"]
     hist = (run_dir / "history.csv").read_text().strip().splitlines()
     epochs = len(hist) - 1
 
     test = MotionSequence(spec["test"], window=WINDOW, step=spec["eval_step"], normalize=False,
                           shuffle=False, cm_per_unit=spec["cm_per_unit"], fps=30, joints=spec["joints"],
                           joint_map=spec["joint_map"], verbose=False)
-    report = evaluate_models({ENTRY: run.model}, test, n_frames=400, truth_frames=TRUTH,
+    kept_epoch = json.loads((run_dir / "state.json").read_text()).get("kept_epoch")
+    common = {"family": args.family, "tag": args.tag, "overrides": over, "drop_fingers": args.drop_fingers,
+              "parent_relative": args.parent_relative, "train_files": len(spec["train"]),
+              "train_seconds": train_s, "epochs": epochs}
+    # the epoch the recipe keeps (monitor: val_retention_gap) and the last one
+    for which, model, name in (("kept", run.model, "rigs.json"),
+                               ("last", motionzoo.load(run_dir / "last.keras"), "rigs_last.json")):
+        result = {**common, "which": which, "epoch": kept_epoch if which == "kept" else epochs,
+                  **score(model, test, spec["cm_per_unit"], args)}
+        (run_dir / name).write_text(json.dumps(result, indent=2))
+        print(f"\n[rigs] {args.tag} ({which}: epoch {result['epoch']}): {epochs} epochs in {train_s:.0f} s; "
+              f"{result['n_seeds']} seeds x 400 frames")
+        print(f"  IJV_bones {result['IJV_bones']:.3f} cm | MID {result['MID']:.2f} cm "
+              f"(data {result['MID_data']:.2f}) | energy/GT {result['energy_ratio']:.2f} | "
+              f"err_400ms {result['err_400ms']:.2f} cm")
+        print(f"  retention per 100-frame block: {' '.join(f'{b:.2f}' for b in result['retention_blocks'])}")
+        long = result["long"]
+        print(f"  {long['frames']} frames x {long['seeds']} seeds: finite {long['finite']}, "
+              f"retention per 1000: {' '.join(f'{r:.2f}' for r in long['retention_per_1000'])}, "
+              f"IJV_bones last 1000 {long['IJV_bones_last_1000']:.3f} cm")
+        print("  per link (depth from root, rest cm, IJV cm):")
+        for r in result["links"]:
+            print(f"    {r['depth']:2d} {r['joint']:<18} {r['rest_cm']:6.2f} {r['ijv_cm']:6.3f}")
+
+
+def score(model, test: MotionSequence, cm_per_unit: float, args) -> dict:
+    """400 frames from the test seeds (the table's figures and the per-link IJV), then the long run."""
+    report = evaluate_models({ENTRY: model}, test, n_frames=400, truth_frames=TRUTH,
                              n_seeds=args.n_seeds, mode="stateful", verbose=0)
     row, gt = report.table[ENTRY], report.table[GROUND_TRUTH]
     blocks = np.atleast_1d(report.retention_per_block[ENTRY])
     parents = np.asarray(test.parents)
-    rest = metrics_rest_cm(test, spec["cm_per_unit"])
-    links = link_table(report, ENTRY, parents, list(test.joint_names), rest)
-
+    links = link_table(report, ENTRY, parents, list(test.joint_names), metrics_rest_cm(test, cm_per_unit))
     seed, _ = test.seeds(args.long_seeds, TRUTH)
-    frames = generate(run.model, seed, args.long_frames, parents=test.parents, verbose=0)
-    ref = report.settings["reference_step"] / spec["cm_per_unit"]
+    frames = generate(model, seed, args.long_frames, parents=test.parents, verbose=0)
+    ref = report.settings["reference_step"] / cm_per_unit
     per_1000 = [float(metrics.mean_step(frames[:, max(0, i - 1):i + 1000]) / ref)
                 for i in range(0, args.long_frames, 1000)]
-    per_link = metrics.ijv(frames[:, -1000:], parents, seed[:, 0], per_joint=True, scale=spec["cm_per_unit"])
+    per_link = metrics.ijv(frames[:, -1000:], parents, seed[:, 0], per_joint=True, scale=cm_per_unit)
     counted = np.searchsorted(np.flatnonzero(parents >= 0), report.joints)   # columns: joints with a parent
-    long_ijv = float(np.mean(per_link[..., counted]))
-    result = {
-        "family": args.family, "tag": args.tag, "overrides": over, "drop_fingers": args.drop_fingers,
-        "parent_relative": args.parent_relative,
-        "train_files": len(spec["train"]), "train_seconds": train_s, "epochs": epochs,
+    return {
         "joints": len(test.joint_names), "n_seeds": report.settings["n_seeds"],
         "IJV_bones": row["IJV_bones"], "MID": row["MID_avg"], "MID_data": gt["MID_avg"],
         "energy_ratio": row["Energy_avg"] / gt["Energy_avg"], "err_400ms": row.get("err_400ms"),
         "retention_blocks": blocks.tolist(), "links": links,
         "long": {"frames": args.long_frames, "seeds": int(seed.shape[0]),
                  "finite": bool(np.isfinite(frames).all()), "retention_per_1000": per_1000,
-                 "IJV_bones_last_1000": long_ijv},
+                 "IJV_bones_last_1000": float(np.mean(per_link[..., counted]))},
     }
-    (run_dir / "rigs.json").write_text(json.dumps(result, indent=2))
-    print(f"\n[rigs] {args.tag}: {epochs} epochs in {train_s:.0f} s; {result['n_seeds']} seeds x 400 frames")
-    print(f"  IJV_bones {row['IJV_bones']:.3f} cm | MID {row['MID_avg']:.2f} cm (data {gt['MID_avg']:.2f}) | "
-          f"energy/GT {result['energy_ratio']:.2f} | err_400ms {row.get('err_400ms', float('nan')):.2f} cm")
-    print(f"  retention per 100-frame block: {' '.join(f'{b:.2f}' for b in blocks)}")
-    print(f"  {args.long_frames} frames x {seed.shape[0]} seeds: finite {result['long']['finite']}, "
-          f"retention per 1000: {' '.join(f'{r:.2f}' for r in per_1000)}, "
-          f"IJV_bones last 1000 {long_ijv:.3f} cm")
-    print("  per link (depth from root, rest cm, IJV cm):")
-    for r in links:
-        print(f"    {r['depth']:2d} {r['joint']:<18} {r['rest_cm']:6.2f} {r['ijv_cm']:6.3f}")
 
 
 def metrics_rest_cm(ds: MotionSequence, cm_per_unit: float) -> np.ndarray:
