@@ -147,11 +147,12 @@ def link_table(report, name: str, parents: np.ndarray, names: list[str], rest_cm
     return sorted(rows, key=lambda r: (r["depth"], r["joint"]))
 
 
-def draw_strip(tags: list[str], family: str, out: Path, png: Path, start: int = 100) -> None:
+def draw_strip(tags: list[str], family: str, out: Path, png: Path, start: int = 100,
+               drop_fingers: bool = False) -> None:
     """One row per run: the last seed frame and 5 of 400 generated frames from one held-out seed
     (``start``: the seed window's first frame in the first test take), front view, as PNG."""
     from motionzoo import plots
-    spec = corpus(family)
+    spec = corpus(family, drop_fingers)
     test = MotionSequence(spec["test"][:1], window=WINDOW, step=5, normalize=False, shuffle=False,
                           cm_per_unit=spec["cm_per_unit"], fps=30, joints=spec["joints"],
                           joint_map=spec["joint_map"], verbose=False)
@@ -243,7 +244,8 @@ def main() -> None:
     if args.tag == "spread":
         return spread(args.family)
     if args.strip is not None:
-        return draw_strip(args.tag.split(","), args.family, args.out, args.strip)
+        return draw_strip(args.tag.split(","), args.family, args.out, args.strip,
+                          drop_fingers=args.drop_fingers)
     import yaml
 
     over = {k: yaml.safe_load(v) for k, v in (o.split("=", 1) for o in args.overrides)}
