@@ -111,3 +111,12 @@ def test_shipped_entries_train_without_the_term():
         assert motionzoo.build(name, input_dim=9, compile=False).training_scheme.bone_loss == 0.0
     cfg = apply_overrides(motionzoo.model_config("lstm3_long_small"), {"bone_loss": 0.1})
     assert cfg["training"]["bone_loss"] == 0.1
+
+
+def test_the_weight_survives_saving_and_older_files_without_it_load_with_it_off(tmp_path):
+    model = _model(0.5)
+    model.save(tmp_path / "m.keras")
+    assert keras.saving.load_model(tmp_path / "m.keras").training_scheme.bone_loss == 0.5
+    config = model.get_config()
+    del config["training_scheme"]["bone_loss"]                 # as written before the option
+    assert MotionModel.from_config(config).training_scheme.bone_loss == 0.0
