@@ -27,7 +27,7 @@ ensure_torch_backend()
 # needs no custom_objects once motionzoo is imported.
 import motionzoo.models  # noqa: E402,F401
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 # public name -> module that defines it
 _EXPORTS = {
