@@ -23,6 +23,7 @@ from motionzoo import distributed, plots, synthesis
 from motionzoo._io import load_yaml
 from motionzoo.bvh import BVHError
 from motionzoo.bvh.axes import UP_AXES
+from motionzoo.conventions import missing_conventions
 from motionzoo.data import MotionSequence
 from motionzoo.data.sequence import turn_up_axis
 from motionzoo.datasets import synthetic_skeleton
@@ -376,8 +377,7 @@ class _Entry:
                 self.model, self.name = load(path), path.stem
         self.conventions = getattr(self.model, "conventions", None)
         if self.run is None and self.conventions is None:
-            raise CLIError(f"{source}: the model does not carry its conventions (normaliser, "
-                           f"skeleton, fps); use a run directory or a preset")
+            raise CLIError(str(missing_conventions(f"{source}: the model", "evaluate needs them")))
 
     @property
     def window(self) -> int:
@@ -587,8 +587,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     model = load(source)
     conv = getattr(model, "conventions", None)
     if conv is None:
-        raise CLIError(f"{source}: the model does not carry its conventions (normaliser, "
-                       f"skeleton, fps); use a run directory or a preset")
+        raise CLIError(str(missing_conventions(f"{source}: the model", "a BVH seed needs them")))
     try:
         prepared = prepare_seed(model, _mapped_seed(args), start=args.start, up_axis=args.up)
     except ValueError as error:

@@ -255,8 +255,8 @@ def test_the_cli_refuses_a_plain_keras_file_with_the_same_words(plain_keras, cor
     assert main(["generate", str(plain_keras), "--seed", corpus[0][0], "--frames", "5",
                  "--out", str(tmp_path / "x.bvh")]) == 1
     err = capsys.readouterr().err
-    assert f"{plain_keras}: the model does not carry its conventions (normaliser, skeleton, fps); " \
-           f"use a run directory or a preset" in err
+    assert f"{plain_keras}: the model does not carry its conventions {WHAT}; a BVH seed needs " \
+           f"them. To attach them, {ATTACH_HINT}" in err
     assert not (tmp_path / "x.bvh").exists()
 
 
