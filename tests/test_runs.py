@@ -37,6 +37,19 @@ def run_copy(base_run, tmp_path):
     return out
 
 
+def _make_first_epoch_the_best(run: Path) -> None:
+    """Epoch 1 (0-based 0) becomes the run's unbeatable best, with EarlyStopping having waited 2."""
+    rows = list(csv.DictReader(open(run / "history.csv")))
+    rows[0]["val_loss"] = "1e-09"
+    with open(run / "history.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    state = json.loads((run / "state.json").read_text())
+    state.update(best=1e-9, best_epoch=0, wait=2)
+    (run / "state.json").write_text(json.dumps(state))
+
+
 def _epochs(out: Path) -> list[int]:
     with open(out / "history.csv") as handle:
         return [int(row["epoch"]) for row in csv.DictReader(handle)]
@@ -61,15 +74,7 @@ def test_resume_keeps_the_runs_best_and_continues_early_stopping(run_copy):
     # make epoch 0 the run's unbeatable best, then resume with patience 3: EarlyStopping must
     # count the two epochs already waited and stop after one more, keeping model.keras
     best_model = keras.saving.load_model(run_copy / "model.keras")
-    rows = list(csv.DictReader(open(run_copy / "history.csv")))
-    rows[0]["val_loss"] = "1e-09"
-    with open(run_copy / "history.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    state = json.loads((run_copy / "state.json").read_text())
-    state.update(best=1e-9, best_epoch=0, wait=2)
-    (run_copy / "state.json").write_text(json.dumps(state))
+    _make_first_epoch_the_best(run_copy)
     best_bytes = (run_copy / "model.keras").read_bytes()
 
     run = train_run("lstm1_small", run_copy, resume=True, epochs=20, patience=3, verbose=0)
@@ -412,15 +417,7 @@ def test_the_split_is_recorded_and_info_prints_it(base_run, capsys):
 
 def test_summary_metrics_and_state_describe_the_kept_epoch_and_the_last(run_copy, capsys):
     # make epoch 1 (0-based 0) the unbeatable best; the resume then stops after epoch 4
-    rows = list(csv.DictReader(open(run_copy / "history.csv")))
-    rows[0]["val_loss"] = "1e-09"
-    with open(run_copy / "history.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    state = json.loads((run_copy / "state.json").read_text())
-    state.update(best=1e-9, best_epoch=0, wait=2)
-    (run_copy / "state.json").write_text(json.dumps(state))
+    _make_first_epoch_the_best(run_copy)
     assert main(["train", "lstm1_small", "--out", str(run_copy), "--resume", "--epochs", "20",
                  "--patience", "3", "--verbose", "0"]) == 0
     out = capsys.readouterr().out
