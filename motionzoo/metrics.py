@@ -75,7 +75,8 @@ from motionzoo.layout import check_parents, to_features, to_joints
 
 __all__ = ["ijv", "mid", "energy", "bone_joints", "bone_lengths", "rigid_links",
            "rigid_links_from_skeleton", "position_error", "retention", "mean_step",
-           "worst_retention", "horizon_frame", "MARTINEZ_HORIZONS_MS", "foot_skate", "ground_penetration"]
+           "worst_retention", "horizon_frame", "MARTINEZ_HORIZONS_MS", "foot_skate", "ground_penetration",
+           "recognition_accuracy", "frechet_distance", "diversity", "multimodality"]
 
 
 def check_scale(scale: Any, where: str, name: str = "scale") -> float:
@@ -684,3 +685,6 @@ def worst_retention(r: ArrayLike) -> float:
 # Foot contact metrics (foot skate, ground penetration) live in motionzoo.feet with the contact
 # detection and foot locking they share; re-exported here beside IJV.
 from motionzoo.feet import foot_skate, ground_penetration  # noqa: E402
+
+# the Action2Motion / ACTOR protocol over a classifier's features (motionzoo.recognition)
+from motionzoo.recognition import diversity, frechet_distance, multimodality, recognition_accuracy  # noqa: E402,F401
