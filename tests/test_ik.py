@@ -262,10 +262,13 @@ def test_written_rest_is_the_reference_not_a_frame(bvh_dir):
     np.testing.assert_array_equal(np.delete(written.skeleton.offsets, hips, 0),
                                   np.delete(bad.skeleton.offsets, hips, 0))
     assert positions_to_bvh(pos, bad.skeleton, None).skeleton is bad.skeleton
-    # over several files the majority rest wins, whichever file comes first
-    assert np.array_equal(consensus_skeleton([bad.skeleton, good.skeleton, good.skeleton]).offsets[hips],
-                          good.skeleton.offsets[hips])
-    assert consensus_skeleton([bad.skeleton, good.skeleton]) is bad.skeleton      # a tie: the first
+    # over several files the rest (the offset nearest the parent) wins, whichever file comes
+    # first and however few files give it: a majority vote kept the frame's position here
+    for files in ([bad, good, good], [bad, bad, good], [bad, good]):
+        np.testing.assert_array_equal(consensus_skeleton([f.skeleton for f in files]).offsets[hips],
+                                      good.skeleton.offsets[hips])
+    assert consensus_skeleton([good.skeleton, bad.skeleton]) is good.skeleton
+    assert consensus_skeleton([bad.skeleton, bad.skeleton]) is bad.skeleton      # nothing better
 
 
 def test_training_skeleton_has_the_rigs_rest(bvh_dir, tmp_path):

@@ -55,7 +55,6 @@ Example:
 from __future__ import annotations
 
 import os
-from collections import Counter
 from typing import Any, Sequence
 
 import numpy as np
@@ -456,8 +455,11 @@ def consensus_skeleton(skeletons: Sequence[Any]) -> Any:
 
     Files of one rig can disagree on the OFFSET of a joint whose position channels replace it
     (Bandai-Namco's ``Hips``: 85 files say ``0 93.92 -3``, 77 hold a frame's position,
-    ``0.85 93.98 -452.2``). Such offsets change no position, so the one most files share is the
-    rig's rest; ties go to the earliest file. Other offsets are the first file's.
+    ``0.85 93.98 -452.2``). Such offsets change no position. A frame's position includes where
+    the actor stood, so the rig's rest is the offset nearest its parent (the shortest; ties go to
+    the earliest file), whichever share of the files gives it: a majority vote picked the
+    frame's position on the 148 training takes of the shipped presets. Other offsets are the
+    first file's.
 
     Args:
         skeletons: ``Skeleton`` objects with the same joints (names, parents, channels).
@@ -474,12 +476,8 @@ def consensus_skeleton(skeletons: Sequence[Any]) -> Any:
     pos_index = first.layout()["pos_index"]
     offsets = np.array(first.offsets, dtype=np.float64)
     for j in np.flatnonzero((pos_index >= 0).all(axis=1)):
-        votes = Counter(tuple(np.round(s.offsets[j], 6)) for s in same)
-        best = max(votes.values())
-        for s in same:    # earliest file among the most common
-            if votes[tuple(np.round(s.offsets[j], 6))] == best:
-                offsets[j] = s.offsets[j]
-                break
+        lengths = [float(np.linalg.norm(np.round(s.offsets[j], 6))) for s in same]
+        offsets[j] = same[int(np.argmin(lengths))].offsets[j]   # argmin: the earliest of ties
     if np.array_equal(offsets, first.offsets):
         return first
     return Skeleton(first.names, first.parents, offsets, first.channels, first.end_sites)
