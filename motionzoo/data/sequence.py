@@ -9,6 +9,7 @@ from typing import Any
 import keras
 import numpy as np
 
+from motionzoo.data.labels import TakeLabels, resolve_labels
 from motionzoo.data.normalization import Normalizer
 from motionzoo.data.representation import (
     LocalRepresentation,
@@ -108,6 +109,13 @@ class MotionSequence(keras.utils.PyDataset):
         read_workers: processes that parse BVH files missing from the position cache
             (default 1; see :func:`motionzoo.data.sources.load_source`'s ``workers``). Not
             ``workers``, which is PyDataset's batch-loading option.
+        labels: label fields per take (see :mod:`motionzoo.data.labels`): a
+            :class:`~motionzoo.data.labels.TakeLabels`, a preset's name (``"bandai"``), the path
+            of a CSV/JSON table, or a configuration mapping. Unfitted labels are fitted here on
+            every file the dataset reads (a pattern: their labels; a table: all its rows), so
+            the parts of :func:`split` share one vocabulary; give another dataset
+            ``labels=ds.labels`` to read it with the same ids. Batches stay ``(X, y)``:
+            :attr:`window_labels` and :meth:`batch_labels` give the label ids.
         **kwargs: ``workers``, ``use_multiprocessing``, ``max_queue_size`` for
             ``keras.utils.PyDataset``.
 
@@ -127,7 +135,7 @@ class MotionSequence(keras.utils.PyDataset):
                  representation: str = "global", augment: Any = None,
                  verbose: Any = "auto", read_workers: int = 1,
                  shard: tuple[int, int] | None = None, joint_map: Any = None,
-                 min_shared: float = 0.5,
+                 min_shared: float = 0.5, labels: Any = None,
                  _windows: tuple[np.ndarray, np.ndarray] | None = None,
                  **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -169,6 +177,12 @@ class MotionSequence(keras.utils.PyDataset):
         if np.any(self._start + self.window >= st.lengths[self._file_idx]):
             raise ValueError("a window's target frame lies outside its file")  # internal misuse
         self._hmask = horizontal_mask(self.up_axis).astype(np.float32)
+        self.labels: TakeLabels | None = resolve_labels(labels)
+        self._file_labels: dict[str, np.ndarray] = {}
+        if self.labels is not None:
+            if not self.labels.fitted:
+                self.labels.fit(None if self.labels.kind == "table" else st.names)
+            self._file_labels = self.labels.file_ids(st.names)   # per take; windows index into it
 
         if normalizer is not None:
             if not isinstance(normalizer, Normalizer):
@@ -249,6 +263,37 @@ class MotionSequence(keras.utils.PyDataset):
         return self._file_idx.copy(), self._start.copy()
 
     @property
+    def label_vocabularies(self) -> dict[str, list[str]]:
+        """``{field: labels}`` of :attr:`labels` (a label's id is its index); empty without labels."""
+        return {} if self.labels is None else self.labels.vocabularies
+
+    @property
+    def window_labels(self) -> dict[str, np.ndarray]:
+        """``{field: (n_windows,) int64 label ids}``, the label of each window's take, in source
+        order like :attr:`index`; empty without labels.
+
+        Example:
+            >>> import numpy as np
+            >>> from motionzoo.data.labels import TakeLabels
+            >>> labels = TakeLabels(table={"array[0]": {"gait": "walk"}, "array[1]": {"gait": "run"}})
+            >>> ds = MotionSequence([np.zeros((30, 6), "float32")] * 2, window=10, step=10,
+            ...                     normalize=False, labels=labels)
+            >>> ds.label_vocabularies, ds.window_labels["gait"].tolist()
+            ({'gait': ['run', 'walk']}, [1, 1, 0, 0])
+        """
+        return {f: ids[self._file_idx] for f, ids in self._file_labels.items()}
+
+    def batch_labels(self, i: int) -> dict[str, np.ndarray]:
+        """``{field: (B,) int64 label ids}`` of the windows of batch ``i``, row for row as
+        ``self[i]`` returns them (this epoch's shuffle; a shard's part and padding rows too);
+        empty without labels."""
+        if not self._file_labels:
+            return {}
+        sel = self._selection(i)
+        fi = self._file_idx[sel]
+        return {f: ids[fi] for f, ids in self._file_labels.items()}
+
+    @property
     def nbytes(self) -> int:
         """Bytes this dataset holds: positions (shared with its split siblings) + the index."""
         return self._store.nbytes + self._file_idx.nbytes + self._start.nbytes + self._order.nbytes
@@ -269,6 +314,18 @@ class MotionSequence(keras.utils.PyDataset):
         sel, weight = _shard_of(sel, self.shard_index, self.shard_count)
         X, y = self._batch(self._file_idx[sel], self._start[sel])
         return X, y, weight
+
+    def _selection(self, i: int) -> np.ndarray:
+        """The window indices of batch ``i``, as :meth:`__getitem__` picks them."""
+        n = len(self)
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError(f"batch index {i} out of range for {n} batches")
+        sel = self._order[i * self.batch_size:(i + 1) * self.batch_size]
+        if self.shard_count > 1:
+            sel, _ = _shard_of(sel, self.shard_index, self.shard_count)
+        return sel
 
     @property
     def local_batch_size(self) -> int:
@@ -446,7 +503,8 @@ class MotionSequence(keras.utils.PyDataset):
                   representation=self.representation, augment=self.augment,
                   normalizer=self.normalizer, workers=self.workers,
                   use_multiprocessing=self.use_multiprocessing, max_queue_size=self.max_queue_size,
-                  shard=(self.shard_index, self.shard_count) if self.shard_count > 1 else None)
+                  shard=(self.shard_index, self.shard_count) if self.shard_count > 1 else None,
+                  labels=self.labels)
         kw.update(overrides)
         return MotionSequence(self._store, _windows=(file_idx, start), **kw)
 
@@ -456,6 +514,7 @@ class MotionSequence(keras.utils.PyDataset):
                 f"{self.batch_size}, targets={self.targets!r}, root={self.root!r}, "
                 f"representation={self.representation!r}, "
                 f"normalized={self.normalizer is not None}"
+                + (f", labels={'+'.join(self.labels.fields)}" if self.labels is not None else "")
                 + (f", shard {self.shard_index} of {self.shard_count}" if self.shard_count > 1 else "")
                 + ")")
 

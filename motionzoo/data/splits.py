@@ -13,6 +13,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from motionzoo.data.labels import resolve_labels
 from motionzoo.data.sequence import MotionSequence
 from motionzoo.data.sources import MotionStore, load_source
 from motionzoo.data.windows import window_index
@@ -21,7 +22,7 @@ _READ_KEYS = ("joints", "skeleton", "fps", "cache_dir", "verbose", "read_workers
               "min_shared")
 _SEQ_KEYS = ("window", "step", "batch_size", "shuffle", "targets", "normalize", "normalizer", "root",
              "up_axis", "cm_per_unit", "representation", "augment", "workers",
-             "use_multiprocessing", "max_queue_size")
+             "use_multiprocessing", "max_queue_size", "labels")
 
 
 def _count(x: float | int, n: int, name: str) -> int:
@@ -60,6 +61,8 @@ def _store_and_settings(source_or_sequence: Any,
                                   targets=base.targets, root=base.root, up_axis=base.up_axis,
                                   cm_per_unit=base.cm_per_unit, normalize=base.normalizer is not None,
                                   representation=base.representation, augment=base.augment)
+        if base.labels is not None:
+            kw["labels"] = base.labels
     else:
         kw = {}
         window = int(sequence_kwargs.get("window", 200))
@@ -177,7 +180,8 @@ def split(source_or_sequence: Any, *, val: float | int = 500, test: float | int 
         seed: order of the files and the training shuffle.
         **sequence_kwargs: passed to :class:`MotionSequence` (window, step,
             batch_size, targets, root, joints, joint_map, min_shared, cache_dir,
-            read_workers, ...).
+            read_workers, labels, ...). Labels follow each part's files; unfitted labels are
+            fitted on all the files, so the parts share one vocabulary.
 
     Returns:
         ``(train, val, test)``.
@@ -194,6 +198,8 @@ def split(source_or_sequence: Any, *, val: float | int = 500, test: float | int 
     store, kw = _store_and_settings(source_or_sequence, sequence_kwargs)
     window, step = int(kw.get("window", 200)), int(kw.get("step", 100))
     train_shuffle = kw.pop("shuffle", True)
+    if kw.get("labels") is not None:   # one object: every part gets the vocabularies of all files
+        kw["labels"] = resolve_labels(kw["labels"])
     given_normalizer = kw.pop("normalizer", None)
 
     fi, st = window_index(store.lengths, window, step)
