@@ -122,6 +122,14 @@ class BoneLengthLoss:
     where ``s`` is the mean spread (normaliser scale) of the position features, so the term is
     in the same normalised units as the MSE and its weight does not depend on the rig's units.
 
+    A zoo entry turns it on with ``training: {bone_loss: w}`` or, the same weight written as a
+    loss term, ``loss: {mse: 1.0, bone_length: w}`` (``motionzoo.models.losses``). Issue 19
+    words the term as the mean *absolute* change of each rigid link's length against the
+    seed's; this one is squared (a smooth gradient at zero, the MSE's scale) and compares with
+    the target frame's lengths, which on rigid links are the training skeleton's rest lengths
+    and on non-rigid links the right value where the seed's is not. The metric IJV_bones is
+    the absolute error against the seed.
+
     Args:
         parents: (K,) parent of each joint of the position block, as indices into the block
             (-1 for a root); ``LocalRepresentation.kept_parents`` or the skeleton's parents.
@@ -182,9 +190,9 @@ class BoneLengthLoss:
             ValueError: the conventions have no skeleton (no parents to take links from).
         """
         if conventions is None or conventions.skeleton is None:
-            raise ValueError("training.bone_loss needs the model's conventions (skeleton and "
-                             "normaliser); fit the model on a MotionSequence (model.fit(train)) or "
-                             "build it with motionzoo.build(name, dataset=train)")
+            raise ValueError("loss.bone_length / training.bone_loss needs the model's conventions "
+                             "(skeleton and normaliser); fit the model on a MotionSequence "
+                             "(model.fit(train)) or build it with motionzoo.build(name, dataset=train)")
         rep = conventions.representation
         parents = rep.kept_parents if rep is not None else np.asarray(conventions.skeleton.parents)
         norm = conventions.normalizer

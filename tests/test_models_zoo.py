@@ -9,6 +9,7 @@ import keras
 import numpy as np
 import pytest
 
+from motionzoo.conventions import Conventions
 from motionzoo.models import MotionModel, build, list_models, model_config
 
 ENTRIES = list_models()
@@ -99,17 +100,31 @@ def test_load_in_a_fresh_process_needs_no_custom_objects(tmp_path):
     np.testing.assert_array_equal(np.load(tmp_path / "y.npy"), predict(model, x))
 
 
+def training_loss(model, x, y) -> float:
+    """What ``fit`` minimises on (x, y): the compiled loss, plus the bone term where the entry
+    has one (``evaluate`` reports the compiled loss alone)."""
+    x, y = keras.ops.convert_to_tensor(x), keras.ops.convert_to_tensor(y)
+    return float(keras.ops.convert_to_numpy(model.compute_loss(x, y, model(x), training=True)))
+
+
 @pytest.mark.parametrize("name", [n for n in ENTRIES if n != "zero_velocity"])
 def test_short_training_run_lowers_the_loss(name):
     keras.utils.set_random_seed(3)
     model = small(name, units=16, learning_rate=0.01)  # a higher rate: few steps
     x, y_next, y_seq = motion_windows(n=48, T=10)
     y = y_seq if model.output_mode == "sequence" else y_next
-    before = model.evaluate(x, y, batch_size=64, verbose=0)
+    if model.training_scheme.bone_loss > 0:
+        # the bone term reads the skeleton (raw units here); on these non-rigid stand-in links
+        # it pulls against the MSE, so what must fall is the sum fit minimises
+        model.conventions = Conventions(skeleton=StandInSkeleton(), fps=30, window=10)
+        measure = lambda: training_loss(model, x, y)   # noqa: E731
+    else:
+        measure = lambda: model.evaluate(x, y, batch_size=64, verbose=0)   # noqa: E731
+    before = measure()
     # lstm3_residual starts at the zero-velocity loss (zero-initialised head): give it longer
     epochs = 24 if name == "lstm3_residual" else 8
     history = model.fit(x, y, batch_size=16, epochs=epochs, verbose=0)
-    after = model.evaluate(x, y, batch_size=64, verbose=0)
+    after = measure()
     assert np.isfinite(history.history["loss"]).all()
     assert after < 0.9 * before, (before, after)
 

@@ -203,7 +203,8 @@ class MotionModel(keras.Model):
 
     def compute_loss(self, x=None, y=None, y_pred=None, sample_weight=None, training=True):
         """The compiled loss, plus ``training.bone_loss`` times the bone-length term
-        (:class:`motionzoo.bones.BoneLengthLoss`) while training, when that weight is set.
+        (:class:`motionzoo.bones.BoneLengthLoss`) while training, when that weight is set (a zoo
+        entry's ``loss: {mse: 1.0, bone_length: w}`` sets the same weight, through ``build``).
         Validation and evaluation losses stay the compiled loss alone."""
         loss = super().compute_loss(x, y, y_pred, sample_weight, training=training)
         weight = self.training_scheme.bone_loss

@@ -22,7 +22,9 @@ A config has these top-level fields:
     reference     where it comes from (paper, section)
     architecture  builder-specific fields (layers, units, activations, initialisers, ...)
     optimizer     a Keras-serialised optimizer, e.g. {class_name: RMSprop, config: {...}}
-    loss          a Keras loss name
+    loss          a Keras loss name, or {mse: 1.0, bone_length: w}: the MSE plus w times the
+                  bone-length term, the same weight as training.bone_loss (see
+                  ``motionzoo.models.losses``)
     data          window, step, batch_size, targets (and optionally representation, fps,
                   augment, root, up_axis): the data the entry is meant to be trained on
     training      optional: the training scheme (teacher_forcing, auto_conditioning,
@@ -34,7 +36,8 @@ Example:
     >>> import motionzoo
     >>> model = motionzoo.build("lstm3_small", input_dim=93)
     >>> motionzoo.list_models("lstm3*")
-    ['lstm3', 'lstm3_fk', 'lstm3_long_small', 'lstm3_residual', 'lstm3_seq', 'lstm3_small']
+    ['lstm3', 'lstm3_fk', 'lstm3_long_small', 'lstm3_residual', 'lstm3_seq', 'lstm3_small',
+     'lstm3_small_bones']
 """
 from __future__ import annotations
 
@@ -44,7 +47,7 @@ import fnmatch
 import importlib.resources
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -53,6 +56,7 @@ import yaml
 
 # ConfigError lives with the value checks (the lower layer) and is re-exported from here
 from motionzoo.models.config_values import ConfigError, check_config_values
+from motionzoo.models.losses import check_loss
 
 
 def _zoo_config_dir():
@@ -392,7 +396,9 @@ def resolve_config(name_or_config: str | Path | Mapping) -> dict:
         known = ", ".join(sorted(_BUILDERS))
         raise ConfigError(f"config {cfg['name']!r}: builder {cfg['builder']!r} is not "
                           f"registered; builders: {known}")
-    check_config_values(cfg, "config dict" if isinstance(name_or_config, Mapping) else str(name_or_config))
+    where = "config dict" if isinstance(name_or_config, Mapping) else str(name_or_config)
+    check_config_values(cfg, where)
+    check_loss(cfg, where)
     return cfg
 
 
@@ -434,6 +440,7 @@ def apply_overrides(config: dict, overrides: Mapping[str, Any]) -> dict:
             cfg["data"][key] = value
     if overrides:
         check_config_values(cfg, dict(overrides))
+        check_loss(cfg, dict(overrides))
     return cfg
 
 
@@ -456,7 +463,9 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
             ``3 * n_joints`` of ``skeleton``.
         window: window length recorded on the model; defaults to ``dataset.window``, else to
             the config's ``data.window``.
-        compile: compile with the config's optimizer and loss.
+        compile: compile with the config's optimizer and loss (``loss: {mse: 1.0,
+            bone_length: w}`` compiles the MSE; ``w`` goes into ``model.training_scheme``'s
+            ``bone_loss`` whether or not the model is compiled).
         dataset: optional ``MotionSequence`` (the training data); gives ``input_dim``, the
             window, the skeleton and the normaliser when they are not passed, and the model
             carries its conventions (``model.conventions``: normaliser, representation, skeleton,
@@ -481,6 +490,10 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
         >>> motionzoo.generate(model, "take.bvh", 400)                 # doctest: +SKIP
     """
     cfg = apply_overrides(resolve_config(name_or_config), overrides)
+    # loss: {mse: 1.0, bone_length: w} compiles the MSE; w becomes training_scheme.bone_loss
+    registered = isinstance(name_or_config, str) and name_or_config in _REGISTRY
+    where = _where(name_or_config) if registered else f"config {cfg['name']!r}"
+    loss, bone_weight = check_loss(cfg, where)
     if dataset is not None:
         skeleton = skeleton if skeleton is not None else getattr(dataset, "skeleton", None)
         normalizer = normalizer if normalizer is not None else getattr(dataset, "normalizer", None)
@@ -501,9 +514,11 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
     builder = _builder(cfg["builder"])
     model = builder(cfg, input_dim=int(input_dim), window=window, skeleton=skeleton,
                     normalizer=normalizer)
+    if bone_weight is not None:
+        _set_bone_weight(model, bone_weight, cfg["name"])
     if compile:
         model.compile(optimizer=keras.optimizers.get(copy.deepcopy(cfg["optimizer"])),
-                      loss=cfg["loss"])
+                      loss=loss)
         # Build the optimizer's slots now: a model saved before training then reloads its
         # optimizer state without Keras' "Skipping variable loading for optimizer" warning.
         model.optimizer.build(model.trainable_variables)
@@ -513,6 +528,19 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
         # what generation needs (normaliser, skeleton, fps, ...), saved in every .keras file
         model.conventions = Conventions.from_dataset(dataset, cfg)
     return model
+
+
+def _set_bone_weight(model: keras.Model, weight: float, name: str) -> None:
+    """Put ``loss.bone_length`` into the model's training scheme: the one place the term's
+    weight lives (``MotionModel.compute_loss`` reads it, ``get_config`` saves it)."""
+    scheme = getattr(model, "training_scheme", None)
+    if scheme is None:
+        if weight > 0:
+            raise ConfigError(f"config {name!r}: loss.bone_length needs a MotionModel (its "
+                              f"training scheme adds the term); the builder returned a "
+                              f"{type(model).__name__}")
+        return
+    model.training_scheme = replace(scheme, bone_loss=weight)
 
 
 def _warn_data_differences(cfg: Mapping, dataset: Any) -> None:

@@ -21,7 +21,8 @@ normalised units) added to the input frames, raised linearly from 0 over
 ``noise_ramp_epochs`` epochs (the curriculum of Fragkiadaki et al. 2015, ERD); and
 ``bone_loss``: the weight of a bone-length term added to the training loss
 (:class:`motionzoo.bones.BoneLengthLoss`: predicted link lengths against the target's, in
-de-normalised positions; 0, the default, leaves the loss as the MSE).
+de-normalised positions; 0, the default, leaves the loss as the MSE). ``loss: {mse: 1.0,
+bone_length: w}`` in a zoo entry sets the same weight (``motionzoo.models.losses``).
 
 The feedback schemes step the recurrent layers one frame at a time (the input of a step
 depends on the previous output), so they cost more per training step than teacher forcing;
