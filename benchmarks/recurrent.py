@@ -7,7 +7,14 @@ RMSprop update) of
   driven by ``model.train_on_batch``;
 - (a) the same model with stock ``keras.layers.LSTM`` and the same activation;
 - (b) ``torch.nn.LSTM`` of the same size (oneDNN, sigmoid gates) + ``torch.nn.Linear``,
-  a plain torch step with ``torch.optim.RMSprop``.
+  a plain torch step with ``torch.optim.RMSprop``;
+- (s) the zoo stack with sigmoid gates (``lstm3_long_small``'s), where MotionLSTM picks the
+  faster of its kernel and torch's fused LSTM on this machine.
+
+It prints the CPU's ISA flags, the float32 matmul rate at 2048^3 and at the per-step shape
+(B x U x 4U) measured in the same run, and the per-machine GEMM / sequence choices the zoo's
+kernel made per shape (``motionzoo.models.layers._gemm``; cached on disk after the first run,
+``MOTIONZOO_GEMM`` / ``MOTIONZOO_LSTM`` force one).
 
 Timings are interleaved (z, a, b, z, a, b, ...) after a warm-up step each, medians quoted.
 Peak memory: each variant runs in its own fresh subprocess that builds the model, runs a
@@ -30,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import statistics
 import subprocess
@@ -87,6 +95,8 @@ def make_variant(kind, layers, units, time, batch, features):
                   recurrent_initializer="glorot_normal", unit_forget_bias=False)
         if kind == "z":
             h = MotionLSTM(units, **kw)(h)
+        elif kind == "s":
+            h = MotionLSTM(units, recurrent_activation="sigmoid", **kw)(h)
         else:
             h = keras.layers.LSTM(units, recurrent_activation=hard_sigmoid_keras2, **kw)(h)
     model = keras.Model(inputs, keras.layers.Dense(features)(h))
@@ -98,17 +108,48 @@ def make_variant(kind, layers, units, time, batch, features):
     return step
 
 
-def measure_matmul_peak(n=2048, reps=5):
+def measure_matmul_peak(n=2048, reps=5, shape=None):
+    """Median float32 ``mm`` rate in GFLOP/s: n^3, or ``shape=(M, K, N)`` (the per-step one)."""
     import torch
 
-    a, b = torch.randn(n, n), torch.randn(n, n)
+    M, K, N = shape or (n, n, n)
+    a, b = torch.randn(M, K), torch.randn(K, N)
+    inner = max(1, int(2e8 // (2 * M * K * N)))   # small shapes: many products per timing
     torch.mm(a, b)
     times = []
     for _ in range(reps):
         t0 = time.perf_counter()
-        torch.mm(a, b)
-        times.append(time.perf_counter() - t0)
-    return 2 * n**3 / statistics.median(times) / 1e9
+        for _ in range(inner):
+            torch.mm(a, b)
+        times.append((time.perf_counter() - t0) / inner)
+    return 2 * M * K * N / statistics.median(times) / 1e9
+
+
+def print_machine():
+    """The ISA the choices are keyed by (cpuinfo flags) and the torch version."""
+    from motionzoo.models.layers import _gemm
+
+    key = _gemm.machine_key()
+    print(f"CPU: {key['cpu']}; ISA: {' '.join(key['isa']) or '?'}; torch {key['torch']}")
+    forced = [f"${v}={os.environ[v]}" for v in (_gemm.GEMM_ENV, _gemm.SEQUENCE_ENV) if os.environ.get(v)]
+    print(f"GEMM choice cache: {_gemm.cache_path()}" + (f" (forced: {', '.join(forced)})" if forced else ""))
+
+
+def print_choices():
+    """The choices this run's zoo steps used, and each GEMM candidate's rate at those shapes."""
+    import torch
+
+    from motionzoo.models.layers import _gemm
+
+    print("  per-shape choices of this run (op:dtype:B x K x N:threads, or lstm:...:B x F x U:threads):")
+    for shape_class, (path, source) in sorted(_gemm.choices(sources=True).items()):
+        rates = ""
+        kind, op, dtype, dims = shape_class.split(":")[:4]
+        if kind == "gemm" and dtype == "float32":   # re-timed here, so the margins show
+            B, K, N = map(int, dims.split("x"))
+            timings = _gemm._time_gemm(_gemm.candidates(torch.float32), B, K, N, torch.float32, op)
+            rates = "  GFLOP/s " + ", ".join(f"{p} {2 * B * K * N / t / 1e9:.0f}" for p, t in timings.items())
+        print(f"    {shape_class:34s} -> {path:7s} ({source}){rates}")
 
 
 def memory_child(kind, size, mem_steps):
@@ -140,13 +181,15 @@ def run_memory(kind, size, mem_steps):
     return json.loads(out.strip().splitlines()[-1])
 
 
-def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput):
+def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput, sigmoid=True):
     import motionzoo  # noqa: F401
 
     print(f"\n== {name}: {size['layers']} layers x {size['units']} units, T={size['time']}, "
           f"B={size['batch']}, F={size['features']} ==", flush=True)
     peak = measure_matmul_peak()
-    kinds = ["z", "b"] + ([] if skip_a else ["a"])
+    step_shape = (size["batch"], size["units"], 4 * size["units"])
+    step_peak = measure_matmul_peak(shape=step_shape)
+    kinds = ["z", "b"] + (["s"] if sigmoid else []) + ([] if skip_a else ["a"])
     steps = {k: make_variant(k, **size) for k in kinds}
     for k in kinds:
         steps[k]()  # warm-up
@@ -160,16 +203,27 @@ def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput):
             times[k].append(time.perf_counter() - t0)
     med = {k: statistics.median(v) for k, v in times.items()}
     flops = step_flops(**size)
-    print(f"matmul peak (2048^2 float32 mm, same run): {peak:.0f} GFLOP/s")
-    print(f"step FLOPs (matmuls): {flops / 1e9:.0f} GFLOP")
-    label = {"z": "zoo MotionLSTM", "a": "stock keras LSTM (hard_sigmoid_keras2)", "b": "torch.nn.LSTM"}
+    # the GEMM bound: the two (B, .) products per layer and frame (forward h @ U, backward
+    # dz @ U^T) at the per-step shape's rate, every other matmul (over all T*B rows) at 2048^3's
+    small = size["layers"] * 2 * 2 * size["time"] * size["batch"] * size["units"] * 4 * size["units"]
+    bound = small / step_peak / 1e9 + (flops - small) / peak / 1e9
+    print(f"matmul peak (2048^3 float32 mm, same run): {peak:.0f} GFLOP/s; at the per-step shape "
+          f"{' x '.join(map(str, step_shape))}: {step_peak:.0f} GFLOP/s")
+    print(f"step FLOPs (matmuls): {flops / 1e9:.0f} GFLOP ({small / 1e9:.0f} of them per-step products); "
+          f"GEMM bound of a step at those two rates: {bound:.3f} s")
+    label = {"z": "zoo MotionLSTM", "a": "stock keras LSTM (hard_sigmoid_keras2)", "b": "torch.nn.LSTM",
+             "s": "zoo MotionLSTM, sigmoid gates"}
     for k in kinds:
         gf = flops / med[k] / 1e9
         print(f"  ({k}) {label[k]:40s} median {med[k]:7.3f} s/step over {len(times[k])} reps "
-              f"({gf:5.0f} GFLOP/s, {100 * gf / peak:4.1f}% of peak)")
+              f"({gf:5.0f} GFLOP/s, {100 * gf / peak:4.1f}% of peak, "
+              f"{100 * bound / med[k]:4.1f}% of the GEMM bound)")
     if "a" in med:
         print(f"  speed-up z vs a: {med['a'] / med['z']:.2f}x   (target >= 5x)")
-    print(f"  speed z relative to b: {med['b'] / med['z']:.2f}x   (target >= 0.9x)")
+    print(f"  speed z relative to b: {med['b'] / med['z']:.2f}x   (target >= 1.1x, issue 20)")
+    if "s" in med:
+        print(f"  speed s relative to b (same gates): {med['b'] / med['s']:.2f}x")
+    print_choices()
     del steps
     mem = {k: run_memory(k, size, mem_steps) for k in ("z", "b")}
     for k in ("z", "b"):
@@ -205,18 +259,20 @@ def main(argv=None):
     p.add_argument("--mem-steps", type=int, default=1)
     p.add_argument("--skip-stock", action="store_true", help="skip (a), stock keras.layers.LSTM")
     p.add_argument("--no-throughput", action="store_true")
+    p.add_argument("--skip-sigmoid", action="store_true", help="skip (s), MotionLSTM with sigmoid gates")
     p.add_argument("--_memory-child", dest="memory_child", default=None, help=argparse.SUPPRESS)
     p.add_argument("--_size", dest="size_json", default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.memory_child:
         print(json.dumps(memory_child(args.memory_child, json.loads(args.size_json), args.mem_steps)))
         return
+    print_machine()
     for name in args.sizes:
         size = SIZES.get(name) or dict(layers=args.layers, units=args.units, time=args.time,
                                         batch=args.batch, features=args.features)
         reps = args.reps or (3 if name == "paper" else 5)
         bench(name, size, reps, min(reps, args.stock_reps), args.mem_steps, args.skip_stock,
-              throughput=not args.no_throughput and name == "paper")
+              throughput=not args.no_throughput and name == "paper", sigmoid=not args.skip_sigmoid)
 
 
 if __name__ == "__main__":

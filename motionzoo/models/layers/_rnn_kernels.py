@@ -7,8 +7,9 @@ the paper's models use Keras 2's hard sigmoid. These Functions compute exactly w
 ``keras.layers.LSTM`` / ``keras.layers.GRU(reset_after=True)`` compute, with
 
 - the input projection ``x @ W + b`` as one (T*B, F) x (F, nU) matmul;
-- a forward loop of one ``addmm`` per step plus in-place elementwise gate math (for hard
-  sigmoid, ``0.2 z + 0.5`` is folded into the weights so a gate is one ``clamp_``);
+- a forward loop of one GEMM per step (on the path this machine runs fastest, see ``_gemm``)
+  plus in-place elementwise gate math (for hard sigmoid, ``0.2 z + 0.5`` is folded into the
+  weights so a gate is one ``clamp_``);
 - a manual backward that forms every gradient factor that does not depend on the incoming
   gradient for all steps at once, then walks the steps once (six small ops and one matmul a
   step) to get the pre-activation gradients
@@ -37,42 +38,21 @@ from __future__ import annotations
 import torch
 from torch.autograd.function import once_differentiable
 
+from motionzoo.models.layers import _gemm
+
 GATES = ("hard_sigmoid_keras2", "sigmoid")
 
 
 def _has_mkl_packed_gemm() -> bool:
-    try:
-        w = torch.ones(3, 2)
-        packed = torch.ops.mkl._mkl_reorder_linear_weight(w, 1)
-        return bool(torch.allclose(torch.ops.mkl._mkl_linear(torch.ones(1, 2), packed, w, None, 1),
-                                   torch.full((1, 3), 2.0)))
-    except (AttributeError, RuntimeError):
-        return False
+    return _gemm.available()["packed"]
 
 
 _MKL_PACKED = _has_mkl_packed_gemm()
 
-
-class StepMatmul:
-    """``x @ w`` for many small ``x`` of one batch size against a fixed ``w`` (K, N).
-
-    The recurrent matmul of every time step multiplies a (B, K) state by the same weights. On
-    CPU float32 with MKL, packing ``w`` once for batch B (MKL's packed GEMM, what oneDNN's fused
-    RNNs do internally) makes each step's small-M matmul about 1.4x faster; elsewhere this is a
-    plain ``torch.mm``.
-    """
-
-    def __init__(self, w: torch.Tensor, batch: int):
-        self.w = w if w.is_contiguous() else w.contiguous()  # strided views are ~1.5x slower
-        self.batch, self.packed = int(batch), None
-        if _MKL_PACKED and w.device.type == "cpu" and w.dtype == torch.float32 and batch > 0:
-            self.wt = w.t().contiguous()  # (N, K): a linear layer's weight
-            self.packed = torch.ops.mkl._mkl_reorder_linear_weight(self.wt, self.batch)
-
-    def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        if self.packed is None or x.shape[0] != self.batch:
-            return torch.mm(x, self.w)
-        return torch.ops.mkl._mkl_linear(x, self.packed, self.wt, None, self.batch)
+#: ``x @ w`` for many small ``x`` of one batch size against a fixed ``w`` (K, N): each step's
+#: recurrent product, on the GEMM path this machine runs fastest for the shape (MKL packed
+#: GEMM, oneDNN, mm, ...; timed once and cached, see :mod:`._gemm`).
+StepMatmul = _gemm.StepGemm
 
 
 def _gate_(z: torch.Tensor, gate: str) -> torch.Tensor:
@@ -133,10 +113,10 @@ class LSTMSequence(torch.autograd.Function):
         TC = torch.empty(T, B, U, **opts)  # tanh(c), kept: backward would otherwise redo it
         H = torch.empty(T, B, U, **opts)
         h, c = h0, c0
-        step_mm = StepMatmul(rk, B)
+        step_mm = StepMatmul(rk, B, op="add")
         for t in range(T):
             g = G[t]
-            g.add_(step_mm(h))
+            step_mm.add_to(g, h)
             if hard:
                 g[:, : 2 * U].clamp_(0.0, 1.0)
                 g[:, 3 * U :].clamp_(0.0, 1.0)

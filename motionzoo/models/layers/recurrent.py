@@ -13,7 +13,8 @@ per call (``fast_path="auto"``):
 - otherwise, gates ``hard_sigmoid_keras2`` / ``sigmoid`` with tanh -> the hand-written
   autograd kernel in :mod:`motionzoo.models.layers._rnn_kernels` (one big input
   matmul, manual backward with dW / dU as single matmuls over all steps; runs on CPU
-  and CUDA tensors alike);
+  and CUDA tensors alike); its per-step GEMM and, for float32 CPU sigmoid gates, the choice
+  between it and torch's fused LSTM are timed once per machine (:mod:`._gemm`);
 - any other activation -> an autograd loop over ``x_proj.unbind(0)``.
 
 ``fast_path`` may force ``"kernel"``, ``"unbind"``, ``"torch"`` (``torch._VF.lstm``/``gru``
@@ -33,11 +34,14 @@ Example:
 """
 from __future__ import annotations
 
+import weakref
+
 import keras
 import torch
 from keras import ops
 
 from motionzoo.models.activations import get_activation, hard_sigmoid_keras2
+from motionzoo.models.layers import _gemm
 from motionzoo.models.layers import _rnn_kernels as K
 
 FAST_PATHS = ("auto", "kernel", "unbind", "torch", "keras")
@@ -67,6 +71,29 @@ def _tensor(x, dtype=None) -> torch.Tensor:
     if not isinstance(x, torch.Tensor):
         x = ops.convert_to_tensor(x, dtype=dtype)
     return x if dtype is None else x.to(dtype)
+
+
+def _torch_lstm(x, h0, c0, W, U, b):
+    """Keras-layout LSTM weights through torch's fused LSTM (``torch._VF.lstm``, oneDNN on CPU).
+
+    Same gate order (i, f, g, o); sigmoid gates and tanh only.
+    """
+    b = torch.zeros(W.shape[1], dtype=W.dtype, device=W.device) if b is None else b
+    params = [W.t().contiguous(), U.t().contiguous(), b, torch.zeros_like(b)]
+    H, h, c = torch._VF.lstm(x, (h0[None], c0[None]), params, True, 1, 0.0, torch.is_grad_enabled(),
+                             False, False)
+    return H, h[0], c[0]
+
+
+def _sigmoid_lstm_impl(x, h0) -> str:
+    """``"kernel"`` or ``"torch"``: the faster of the two on this machine for this shape."""
+    _, B, F = x.shape
+
+    def kernel(x, h0, c0, W, U, b):
+        return K.lstm_sequence(x, h0, c0, W, U, b, "sigmoid")
+
+    return _gemm.choose_sequence(B, F, h0.shape[1], x.dtype, x.device,
+                                 {"kernel": kernel, "torch": _torch_lstm})
 
 
 def _fast_gate(x: torch.Tensor, gate: str | None, fn) -> torch.Tensor:
@@ -178,15 +205,14 @@ class MotionLSTM(_FastRNNMixin, keras.layers.LSTM):
             return super().inner_loop(sequences, initial_state, mask=mask, training=training)
         x, (h0, c0), (W, U, b) = self._prepare(sequences, initial_state, training)
         cell = self.cell
+        if path == "kernel" and self.fast_path == "auto" and self._gate == "sigmoid":
+            path = _sigmoid_lstm_impl(x, h0)   # torch's fused LSTM where it is faster here
         if path == "kernel":
             H, h, c = K.lstm_sequence(x, h0, c0, W, U, b, self._gate)
         elif path == "unbind":
             H, h, c = K.lstm_sequence_autograd(x, h0, c0, W, U, b, cell.activation, cell.recurrent_activation)
         else:  # "torch": oneDNN on CPU; weights converted (same gate order i, f, g, o)
-            params = [W.t().contiguous(), U.t().contiguous(), b, torch.zeros_like(b)]
-            H, h, c = torch._VF.lstm(x, (h0[None], c0[None]), params, True, 1, 0.0, torch.is_grad_enabled(),
-                                     False, False)
-            h, c = h[0], c[0]
+            H, h, c = _torch_lstm(x, h0, c0, W, U, b)
         return self._finish(H, (h, c))
 
     def get_initial_state(self, batch_size):
@@ -217,12 +243,28 @@ class MotionLSTM(_FastRNNMixin, keras.layers.LSTM):
     def _lstm_step(self, x_t, h, c, W, U):
         cell = self.cell
         z = torch.mm(x_t, W) if not cell.use_bias else torch.addmm(cell.bias.value, x_t, W)
-        z = torch.addmm(z, h, U)
+        gemm = None if torch.is_grad_enabled() else self._step_gemm(U, h.shape[0])
+        z = torch.addmm(z, h, U) if gemm is None else gemm.add_to(z, h)
         z_i, z_f, z_c, z_o = z.chunk(4, dim=1)
         gate, act = self._gate, cell.recurrent_activation
         c = _fast_gate(z_f, gate, act) * c + _fast_gate(z_i, gate, act) * cell.activation(z_c)
         h = _fast_gate(z_o, gate, act) * cell.activation(c)
         return h, [h, c]
+
+    def _step_gemm(self, U, batch):
+        """The machine's GEMM path for the per-frame recurrent product, prepared once per weights.
+
+        Only for the layer's own weight tensor (not a per-call cast copy), and rebuilt when an
+        optimizer update bumps its version; None means plain ``addmm``.
+        """
+        if not isinstance(U, torch.nn.Parameter):
+            return None
+        ref, version, gemm = self.__dict__.get("_frame_gemm", (None, None, None))
+        if ref is None or ref() is not U or version != U._version or gemm.batch != batch:
+            gemm = _gemm.StepGemm(U.detach(), batch, op="add")
+            # bypass Keras' attribute tracking: this is a cache, not layer state
+            self.__dict__["_frame_gemm"] = (weakref.ref(U), U._version, gemm)
+        return gemm
 
     def get_config(self):
         return {**super().get_config(), "fast_path": self.fast_path}
