@@ -18,6 +18,11 @@ Families (data from $MOTIONZOO_BVH_DIR, default ../shared/data/bvh):
 
 ``--drop-fingers`` keeps every joint but the CMU hand's finger joints (FingerBase, Index, Thumb).
 
+``--phases`` (``cmu`` only) trains on every 30 fps sampling of the 120 fps takes instead of one:
+each training take becomes 4 takes, frames 0, 4, 8, ..., then 1, 5, 9, ... (written as BVH
+under ``OUT/_phases``), so the corpus has 4 times the frames, all of them real. The held-out take
+stays one sampling. Validation windows (by window) then have near-copies in training.
+
 ``--parent-relative`` is an experiment, not a library option: for this process only, the
 ``local`` representation's joint block holds every joint relative to its parent (the pelvis
 stays as it is) instead of relative to the pelvis (:class:`ParentRelative`, patched in where
@@ -101,13 +106,36 @@ def use_parent_relative() -> None:
     representation.make_representation = make
 
 
-def corpus(family: str, drop_fingers: bool = False) -> dict:
-    """Training and test files and the loading options of a family."""
+def phase_takes(files: list[str], directory: Path, fps: float = 30.0) -> list[str]:
+    """Every ``fps`` sampling of each take whose rate is a whole multiple of ``fps``, as BVH
+    files in ``directory`` (``<folder>__<take>_p<k>.bvh``); other takes are kept as they are."""
+    from motionzoo.bvh import Motion, read_bvh, write_bvh
+    directory.mkdir(parents=True, exist_ok=True)
+    out = []
+    for f in map(Path, files):
+        m = read_bvh(f)
+        k = int(round(1.0 / (m.frame_time * fps)))
+        if k < 2 or abs(k * m.frame_time * fps - 1.0) > 1e-3:
+            out.append(str(f))
+            continue
+        for phase in range(k):
+            target = directory / f"{f.parent.name}__{f.stem}_p{phase}.bvh"
+            if not target.is_file():
+                write_bvh(target, Motion(m.skeleton, m.channels[phase::k], m.frame_time * k))
+            out.append(str(target))
+    return out
+
+
+def corpus(family: str, drop_fingers: bool = False, phases: Path | None = None) -> dict:
+    """Training and test files and the loading options of a family (``phases``: the directory
+    for every 30 fps sampling of the training takes, see ``--phases``)."""
     if family == "cmu":
         files = (sorted((DATA / "cmu_bvh11").glob("*.bvh")) + sorted((DATA / "cmu_fairmotion").glob("*.bvh"))
                  + sorted((DATA / "xia_deep_motion_editing").glob("*.bvh")))
         test = [str(f) for f in files if f.stem == "131_03"]
         train = [str(f) for f in files if f.stem != "131_03"]
+        if phases is not None:
+            train = phase_takes(train, phases)
         spec = {"train": train, "test": test, "cm_per_unit": CMU_CM_PER_UNIT, "joint_map": "auto",
                 "joints": "shared", "by": "window", "val": 0.15, "eval_step": 5, "quality_seeds": 16}
         if drop_fingers:
@@ -230,6 +258,7 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=80, help="epochs to train (candidates compare by epochs)")
     ap.add_argument("--seconds", type=float, default=1800.0, help="training time cap (a safety net)")
     ap.add_argument("--drop-fingers", action="store_true")
+    ap.add_argument("--phases", action="store_true", help="cmu: train on every 30 fps sampling")
     ap.add_argument("--parent-relative", action="store_true", help="experiment: see the docstring")
     ap.add_argument("--n-seeds", type=int, default=128)
     ap.add_argument("--long-frames", type=int, default=10_000)
@@ -249,7 +278,9 @@ def main() -> None:
     import yaml
 
     over = {k: yaml.safe_load(v) for k, v in (o.split("=", 1) for o in args.overrides)}
-    spec = corpus(args.family, args.drop_fingers)
+    if args.phases and args.family != "cmu":
+        ap.error("--phases is for --family cmu (the 120 fps takes)")
+    spec = corpus(args.family, args.drop_fingers, args.out / "_phases" if args.phases else None)
     if args.parent_relative:
         use_parent_relative()
     run_dir = args.out / args.tag
@@ -276,6 +307,7 @@ def main() -> None:
                           joint_map=spec["joint_map"], verbose=False)
     kept_epoch = json.loads((run_dir / "state.json").read_text()).get("kept_epoch")
     common = {"family": args.family, "tag": args.tag, "overrides": over, "drop_fingers": args.drop_fingers,
+              "phases": args.phases,
               "parent_relative": args.parent_relative, "train_files": len(spec["train"]),
               "train_seconds": train_s, "epochs": epochs}
     # the epoch the recipe keeps (monitor: val_retention_gap) and the last one

@@ -106,11 +106,12 @@ def test_fit_with_the_term_holds_bones_closer_than_without():
     assert errors[10.0] < 0.5 * errors[0.0]
 
 
-def test_shipped_entries_train_without_the_term():
-    for name in ("lstm3_long_small", "lstm3_small", "aclstm_small"):
+def test_the_long_horizon_recipe_trains_with_the_term_and_the_paper_recipes_without():
+    assert motionzoo.build("lstm3_long_small", input_dim=9, compile=False).training_scheme.bone_loss == 1.0
+    for name in ("lstm3_small", "aclstm_small", "lstm3"):
         assert motionzoo.build(name, input_dim=9, compile=False).training_scheme.bone_loss == 0.0
-    cfg = apply_overrides(motionzoo.model_config("lstm3_long_small"), {"bone_loss": 0.1})
-    assert cfg["training"]["bone_loss"] == 0.1
+    cfg = apply_overrides(motionzoo.model_config("lstm3_long_small"), {"bone_loss": 0})
+    assert cfg["training"]["bone_loss"] == 0
 
 
 def test_the_weight_survives_saving_and_older_files_without_it_load_with_it_off(tmp_path):

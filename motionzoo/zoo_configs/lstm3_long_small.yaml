@@ -29,6 +29,9 @@ training:
   # (MotionQuality's val_retention_gap); teacher-forced val_loss kept falling while generated
   # motion swung between 0.5x and 0.85x the data's from one epoch to the next
   monitor: val_retention_gap
+  # a bone-length term (motionzoo.bones.BoneLengthLoss): the coordinate-wise MSE alone lets the
+  # error grow along the chain (forearms 3.7-4.5 cm off as shipped before; 0.7 with it, docs/results.md)
+  bone_loss: 1.0
 generation:
   # Measured on Bandai-Namco: projecting each fed-back frame onto the bone lengths lowered motion
   # retention to ~0.45 (the model learnt from its own unprojected outputs); unprojected, bone
