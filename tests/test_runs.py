@@ -114,6 +114,16 @@ def test_resume_refuses_different_settings_naming_each(run_copy, synthetic_paths
     assert "cm_per_unit: the run has none, the command asks for 2.5" in err
 
 
+def test_resume_refuses_different_training_fields(run_copy):
+    # training-section overrides used to be looked up under data: both sides read None
+    with pytest.raises(RunError) as info:
+        train_run("lstm1_small", run_copy, resume=True, overrides={"bone_loss": 0.5, "input_noise": 0.1},
+                  verbose=0)
+    assert "bone_loss: the run has None, the command asks for 0.5" in str(info.value)
+    assert "input_noise: the run has None, the command asks for 0.1" in str(info.value)
+    assert _epochs(run_copy) == [0, 1, 2]
+
+
 def test_resume_accepts_the_same_settings_and_a_longer_epochs(run_copy, synthetic_paths):
     run = train_run("lstm1_small", run_copy, resume=True, overrides=dict(TINY), seed=0,
                     data=synthetic_paths, epochs=4, patience=10, verbose=0)

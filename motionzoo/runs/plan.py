@@ -238,8 +238,10 @@ def _override_value(config: Mapping, key: str) -> Any:
         return opt.get("config", {}).get("learning_rate") if isinstance(opt, Mapping) else None
     if key in ("optimizer", "loss"):
         return config.get(key)
-    if key in config.get("architecture", {}):
-        return config["architecture"][key]
+    # an override addresses the section that holds its field (registry.apply_overrides)
+    for section in ("architecture", "training", "generation"):
+        if key in (config.get(section) or {}):
+            return config[section][key]
     return config.get("data", {}).get(key)
 
 
