@@ -82,7 +82,8 @@ def test_yaml_files_name_their_own_entry_and_builder(name):
 #: (generated from main at 050c357 with get_config). Back then each entry had a builder
 #: function of its own name; nine of them only called stacked_rnn.
 SNAPSHOT = json.loads((REPO_ROOT / "tests" / "data" / "zoo_configs_resolved.json").read_text())
-OWN_BUILDERS = {"lstm3_fk": "lstm3_fk", "zero_velocity": "zero_velocity"}
+OWN_BUILDERS = {"lstm3_fk": "lstm3_fk", "zero_velocity": "zero_velocity",
+                "classifier_gru": "classifier_gru"}
 
 
 def test_the_snapshot_covers_every_zoo_entry():

@@ -12,7 +12,8 @@ import pytest
 from motionzoo.conventions import Conventions
 from motionzoo.models import MotionModel, build, list_models, model_config
 
-ENTRIES = list_models()
+# next-frame models only: classifier_gru reads windows into labels (tests/test_classifier.py)
+ENTRIES = [n for n in list_models() if model_config(n)["builder"] != "classifier_gru"]
 D = 12  # 4 joints
 
 

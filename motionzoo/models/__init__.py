@@ -23,7 +23,10 @@ from motionzoo.models.registry import (
 )
 
 # isort: split
-from motionzoo.models import zoo  # noqa: F401  (registers the zoo's builders, last)
+from motionzoo.models import (  # noqa: F401  (register the builders, last)
+    classifier,  # classifier_gru's (motionzoo.models.classifier)
+    zoo,  # the zoo's generators
+)
 
 __all__ = [
     "ConfigError",
