@@ -1,8 +1,9 @@
 """The motion classifier on real data (issue 19 section 3): classifier_gru on Bandai-Namco dataset 1.
 
 Trains the zoo's ``classifier_gru`` with the ``bandai`` labels (content, style) on the file split
-of ``benchmarks/quality.py`` (seed 0, 15 % of the takes held out, never seen in training) for a
-bounded time, then prints, per label field, on the held-out test takes:
+of ``benchmarks/quality.py`` (seed 0, 15 % of the takes held out, never seen in training; 10 % of
+the training takes validate, by file, to keep the epoch of the lowest val_loss) for a bounded
+time, then prints, per label field, on the held-out test takes:
 
 - accuracy per test take (the probabilities averaged over its windows, as ``motionzoo.classify``
   does) and per window, against two chance levels: uniform over the field's vocabulary, and
@@ -27,6 +28,7 @@ import platform
 from collections import Counter
 from pathlib import Path
 
+import keras
 import numpy as np
 from quality import DEFAULT_DATA
 
@@ -60,6 +62,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--test-share", type=float, default=0.15, help="share of takes held out for test")
     ap.add_argument("--labels", default="bandai")
+    ap.add_argument("--val-share", type=float, default=0.1,
+                    help="share of the training takes held out to keep the best epoch (0: the last)")
+    ap.add_argument("--patience", type=int, default=30, help="epochs without a better val_loss")
     ap.add_argument("overrides", nargs="*", metavar="KEY=VALUE",
                     help=f"overrides for {ENTRY} (e.g. units=64 learning_rate=0.003)")
     args = ap.parse_args()
@@ -72,23 +77,35 @@ def main() -> None:
           f"{platform.python_version()}; {ENTRY} {over or ''}", flush=True)
 
     train_files, test_files = file_split(args.data, args.test_share, args.seed)
-    print(f"[classifier] {len(train_files)} training takes, {len(test_files)} test takes "
-          f"(file-level split, seed {args.seed})", flush=True)
+    val_files: list[str] = []
+    if args.val_share > 0:   # validation takes from the training takes, by file too
+        order = np.random.default_rng(args.seed + 1).permutation(len(train_files))
+        n_val = max(1, int(round(args.val_share * len(train_files))))
+        val_files = sorted(train_files[i] for i in order[:n_val])
+        train_files = sorted(train_files[i] for i in order[n_val:])
+    print(f"[classifier] {len(train_files)} training takes, {len(val_files)} validation takes, "
+          f"{len(test_files)} test takes (file-level split, seed {args.seed})", flush=True)
     common = dict(window=data["window"], fps=data["fps"], representation=data["representation"],
                   cm_per_unit=1.0, verbose=0)   # Bandai-Namco is in cm
     train = MotionSequence(train_files, step=data["step"], batch_size=data["batch_size"],
                            labels=args.labels, seed=args.seed, **common)
     test = MotionSequence(test_files, step=data["step"], labels=train.labels,
                           normalizer=train.normalizer, shuffle=False, **common)
-    print(f"[classifier] {train.n_windows} training windows, {test.n_windows} test windows from "
+    val = MotionSequence(val_files, step=data["step"], labels=train.labels,
+                         normalizer=train.normalizer, shuffle=False, **common) if val_files else None
+    print(f"[classifier] {train.n_windows} training windows, {val.n_windows if val is not None else 0} "
+          f"validation windows, {test.n_windows} test windows from "
           f"{len(test.files)} takes; training for up to {args.minutes:g} min", flush=True)
 
-    clf = fit_classifier(train, epochs=100_000, minutes=args.minutes, seed=args.seed, verbose=2,
-                         **{k: v for k, v in over.items() if k not in data})
+    keep = [keras.callbacks.EarlyStopping("val_loss", patience=args.patience,
+                                          restore_best_weights=True)] if val is not None else []
+    clf = fit_classifier(train, val, epochs=100_000, minutes=args.minutes, seed=args.seed, verbose=2,
+                         callbacks=keep, **{k: v for k, v in over.items() if k not in data})
     args.out.mkdir(parents=True, exist_ok=True)
     clf.save(args.out / f"{ENTRY}.keras")
     history = clf.history.history
     epochs = len(history["loss"])
+    best = int(np.argmin(history["val_loss"])) if val is not None else epochs - 1
 
     X = _windows(test)
     probs = clf.probabilities(X)
@@ -98,15 +115,17 @@ def main() -> None:
     train_ids = train.labels.file_ids(train.files)
     take_feats = _per_take(feats, file_idx, len(test.files))
     train_feats = clf.features(_windows(train.subset(*train.index, shuffle=False)))
-    results: dict = {"train_takes": len(train_files), "test_takes": len(test.files),
-                     "test_windows": int(test.n_windows), "epochs": epochs,
+    results: dict = {"train_takes": len(train_files), "val_takes": len(val_files),
+                     "test_takes": len(test.files), "test_windows": int(test.n_windows),
+                     "epochs": epochs, "kept_epoch": best + 1,
                      "minutes": args.minutes, "seed": args.seed, "fields": {}}
 
-    print(f"\n{epochs} epochs; held-out test takes: {len(test.files)} ({test.n_windows} windows of "
-          f"{data['window']} frames at {data['fps']} fps)\n")
+    kept = " (the lowest val_loss)" if val is not None else ""
+    print(f"\n{epochs} epochs, epoch {best + 1} kept{kept}; held-out test takes: {len(test.files)} "
+          f"({test.n_windows} windows of {data['window']} frames at {data['fps']} fps)\n")
     print("| field | take accuracy | window accuracy | chance (uniform) | chance (majority) | "
-          "train accuracy (last epoch) |")
-    print("|---|---|---|---|---|---|")
+          "train accuracy (kept epoch) | val accuracy (kept epoch) |")
+    print("|---|---|---|---|---|---|---|")
     for field, vocab in clf.vocabularies.items():
         take_probs = _per_take(probs[field], file_idx, len(test.files))
         take_acc = recognition_accuracy(take_probs, take_ids[field])
@@ -116,11 +135,14 @@ def main() -> None:
         row = {"take_accuracy": take_acc, "window_accuracy": window_acc,
                "chance_uniform": 1.0 / len(vocab), "chance_majority": chance_major,
                "majority_label": vocab[majority],
-               "train_accuracy": float(history[f"{field}_accuracy"][-1])}
+               "train_accuracy": float(history[f"{field}_accuracy"][best]),
+               "val_accuracy": (float(history[f"val_{field}_accuracy"][best]) if val is not None
+                                else None)}
         results["fields"][field] = row
         print(f"| {field} | {take_acc:.3f} | {window_acc:.3f} | {1 / len(vocab):.3f} "
               f"({len(vocab)} labels) | {chance_major:.3f} ({vocab[majority]}) | "
-              f"{row['train_accuracy']:.3f} |")
+              f"{row['train_accuracy']:.3f} | "
+              + ("-" if val is None else f"{row['val_accuracy']:.3f}") + " |")
 
     rs = np.random.RandomState(args.seed)
     div_take = diversity(take_feats, S_D, rs)

@@ -14,9 +14,9 @@ from motionzoo.models import build, model_config
 from motionzoo.models.classifier import (
     LabelledWindows,
     MotionClassifier,
-    _take_windows,
     classify,
     fit_classifier,
+    take_windows,
 )
 
 STYLES = ("active", "angry", "childish")
@@ -87,7 +87,7 @@ def test_save_and_load_give_identical_probabilities_and_keep_labels_and_conventi
     assert loaded.vocabularies == clf.vocabularies and loaded.labels.preset == "bandai"
     assert loaded.conventions.get_config() == clf.conventions.get_config()
     assert loaded.zoo_config == clf.zoo_config and loaded.get_config()["units"] == 32
-    windows = _take_windows(clf, files[0], None)
+    windows = take_windows(clf, files[0], None)
     for field, p in clf.probabilities(windows).items():
         np.testing.assert_array_equal(loaded.probabilities(windows)[field], p)
     assert classify(loaded, files[0]) == classify(clf, files[0])
@@ -114,7 +114,7 @@ def test_classify_reads_a_path_a_motion_and_an_array_alike(clf, files):
 
 def test_classify_averages_the_windows_the_model_was_trained_on(clf, train, files):
     # the windows of a take are the training data's own (same features and normalisation)
-    windows = _take_windows(clf, files[0], 30)
+    windows = take_windows(clf, files[0], 30)
     T = motionzoo.read_bvh(files[0]).n_frames
     assert windows.shape == ((T - 60) // 30 + 1, 60, clf.input_dim)
     ev = MotionSequence(files[:1], labels=train.labels, normalizer=train.normalizer,
@@ -127,7 +127,7 @@ def test_classify_averages_the_windows_the_model_was_trained_on(clf, train, file
         np.testing.assert_allclose(list(got[field]["probabilities"].values()), p.mean(axis=0), atol=1e-6)
 
 
-def test_clear_errors(clf, train, files):
+def test_clear_errors(clf, train, files, bvh_dir):
     unlabelled = MotionSequence(files[:2], **DATA)
     with pytest.raises(LabelError, match="has no labels; a classifier trains on labelled windows"):
         fit_classifier(unlabelled, epochs=1)
@@ -144,6 +144,12 @@ def test_clear_errors(clf, train, files):
     with pytest.raises(ValueError, match="the take has 59 frames at 30 fps; the classifier reads "
                                          "60-frame windows"):
         classify(clf, positions[:59])
+    cmu = bvh_dir / "cmu_bvh11" / "131_01.bvh"      # another rig: it lacks the classifier's joints
+    with pytest.raises(ValueError, match=rf"classify: seed {cmu} has a different skeleton from the "
+                                         r"model's: it lacks joints \['joint_Root', 'Spine'"):
+        classify(clf, cmu)
+    with pytest.raises(ValueError, match="classify: seed .*missing.bvh: the BVH file does not exist"):
+        classify(clf, str(bvh_dir / "missing.bvh"))
     bare = build("classifier_gru", input_dim=66, units=4, layers=1)
     with pytest.raises(ConventionsError, match="classify: the classifier does not carry its conventions"):
         classify(bare, files[0])

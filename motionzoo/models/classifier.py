@@ -10,7 +10,8 @@ softmax head per label field (here ``content`` and ``style`` for Bandai-Namco's 
 The zoo entry is ``classifier_gru`` (``zoo_configs/classifier_gru.yaml``); :func:`fit_classifier`
 trains it on a :class:`motionzoo.data.MotionSequence` that carries labels, and
 :func:`classify` (``motionzoo.classify``) reads a BVH path, a Motion or an array with the
-classifier's own conventions and says what each label field is.
+classifier's own conventions and says what each label field is; :func:`take_windows` gives a
+take's input windows (for :meth:`MotionClassifier.features`).
 
 Example:
     >>> train = MotionSequence(files, window=60, step=10, fps=30, representation="local",
@@ -33,7 +34,8 @@ from motionzoo.data.labels import LabelError, TakeLabels, resolve_labels
 from motionzoo.models.layers.recurrent import MotionGRU
 from motionzoo.models.registry import ConfigError, build, register_builder, resolve_config
 
-__all__ = ["LabelledWindows", "MotionClassifier", "classifier_gru", "classify", "fit_classifier"]
+__all__ = ["LabelledWindows", "MotionClassifier", "classifier_gru", "classify", "fit_classifier",
+           "take_windows"]
 
 #: architecture fields the builder reads (no defaults here: the YAML holds them)
 _ARCH_FIELDS = ("layers", "units", "feature_units", "feature_activation", "recurrent_activation",
@@ -396,7 +398,17 @@ def _motion_frames(classifier: MotionClassifier, source: Any) -> np.ndarray:
 
     conv = copy.copy(classifier.conventions)
     conv.window = None   # the whole take, not one seed window
-    sw = prepare_seed(SimpleNamespace(conventions=conv), source)
+    try:
+        sw = prepare_seed(SimpleNamespace(conventions=conv), source)
+    except ValueError as err:   # the seed reader's messages, said by classify
+        text = str(err)
+        if not text.startswith("generate: "):
+            raise
+        try:
+            again = type(err)("classify: " + text[len("generate: "):])
+        except Exception:   # noqa: BLE001 - an error class that takes other arguments
+            raise err from None
+        raise again from None
     return sw.frames
 
 
@@ -417,8 +429,24 @@ def _array_frames(classifier: MotionClassifier, source: Any) -> np.ndarray:
     return arr
 
 
-def _take_windows(classifier: MotionClassifier, source: Any, step: int | None) -> np.ndarray:
-    """The classifier's input windows (N, window, input_dim) of one take, normalised."""
+def take_windows(classifier: MotionClassifier, motion: Any, step: int | None = None) -> np.ndarray:
+    """One take as the classifier's input windows: (N, window, input_dim), normalised.
+
+    What :func:`classify` feeds the classifier (see there for how the take is read); give the
+    result to :meth:`MotionClassifier.features` for the take's features (FID, diversity).
+
+    Args:
+        classifier: a :class:`MotionClassifier` that carries its conventions.
+        motion: a Motion, a BVH path, or global joint positions (T, 3J) / (T, J, 3).
+        step: frames between window starts (default: half a window).
+
+    Raises:
+        motionzoo.conventions.ConventionsError, ValueError: as :func:`classify`.
+
+    Example:
+        >>> feats = clf.features(take_windows(clf, "walk.bvh")).mean(axis=0)   # doctest: +SKIP
+    """
+    source = motion
     from motionzoo.bvh import Motion
     from motionzoo.conventions import missing_conventions
 
@@ -485,7 +513,7 @@ def classify(classifier: MotionClassifier, motion: Any, *, step: int | None = No
     if not isinstance(classifier, MotionClassifier):
         raise TypeError(f"classify: expected a MotionClassifier (motionzoo.models.classifier), "
                         f"found {type(classifier).__name__}")
-    windows = _take_windows(classifier, motion, step)
+    windows = take_windows(classifier, motion, step)
     probs = classifier.probabilities(windows, batch_size=batch_size)
     out = {}
     for field, vocab in classifier.vocabularies.items():
