@@ -118,11 +118,15 @@ def _identity(y):
     return y
 
 
-def _window_frames(model, x, post=_identity):
-    """Paper scheme: (B, T, D) tensor -> an endless iterator of (B, D) predicted frames."""
+def _window_frames(model, x, post=_identity, draw=None):
+    """Paper scheme: (B, T, D) tensor -> an endless iterator of (B, D) predicted frames (with
+    ``draw``, a FrameSampler: frames drawn from the model's stochastic head)."""
     dim, first = int(x.shape[-1]), True
     while True:
-        y = _last_frame(model(x, training=False))
+        if draw is None:
+            y = _last_frame(model(x, training=False))
+        else:
+            y = draw(_last_frame(model.distribution(x, training=False)))
         if first:
             _check_prediction(y, dim)
             first = False
@@ -163,30 +167,31 @@ def _sequence_states(model, x):
     return states
 
 
-def _stateful_frames(model, x, post=_identity):
+def _stateful_frames(model, x, post=_identity, draw=None):
     """Seed once through ``step``, then one ``step`` per new frame carrying the state: an endless
     iterator of (B, D) frames (the state lives in the iterator, so parts taken from it in turn
     continue one another exactly)."""
     batch, length = int(x.shape[0]), int(x.shape[1])
     states = _sequence_states(model, x[:, :-1]) if length > 1 else None
+    sampled = {} if draw is None else {"sampler": draw}
     if states is not None:
-        y, states = model.step(x[:, -1], states)
+        y, states = model.step(x[:, -1], states, **sampled)
     else:
         states = model.get_initial_state(batch)
         y = None
-        for t in range(length):
-            y, states = model.step(x[:, t], states)
+        for t in range(length):   # only the last step's frame is kept: draw only there
+            y, states = model.step(x[:, t], states, **(sampled if t == length - 1 else {}))
     last = post(_check_prediction(_last_frame(y), int(x.shape[-1])))
     yield last
     # the frames after the first on raw weights (same numbers, ~2x faster) where the model allows
-    stepper = FrameStepper.from_model(model, batch)
+    stepper = FrameStepper.from_model(model, batch, sampler=draw)
     if stepper is not None:
         stepper.set_states(states)
         step = stepper
     else:
         def step(frame):
             nonlocal states
-            y, states = model.step(frame, states)
+            y, states = model.step(frame, states, **sampled)
             return y
     while True:
         last = post(_last_frame(step(last)))
@@ -209,6 +214,9 @@ def generate(
     include_seed: bool = False,
     fix_feet: bool = False,
     up_axis: str = "auto",
+    sample: bool = False,
+    temperature: float = 1.0,
+    random_state: Any = None,
 ) -> Any:
     """Continue a seed by ``n_frames`` predicted frames.
 
@@ -271,6 +279,17 @@ def generate(
             (IJV unchanged), only the legs' knees, ankles and toes move; a contact that began
             in the seed stays where the seed left it. Needs the skeleton's joint names and fps
             (a model with conventions, or a Motion / BVH seed), with foot joints among them.
+        sample: for a model with a stochastic head (``architecture.output_head: gaussian`` or
+            ``mdn``), draw every generated frame from the head's distribution and feed the draw
+            back, so one seed gives many takes. False (the default): the mean (Gaussian) or the
+            mean of the most likely component (MDN), as ``predict`` gives.
+        temperature: with ``sample=True``, a finite number > 0 that scales the standard
+            deviation; for an MDN the mixture weights are also sharpened to
+            ``softmax(logits / temperature)`` (Graves 2013). Towards 0 a draw tends to the
+            ``sample=False`` frame.
+        random_state: with ``sample=True``, scikit-learn's convention: None (not reproducible),
+            an int, a ``numpy.random.RandomState`` / ``Generator`` or a ``torch.Generator``; the
+            same value gives the same takes.
 
     Returns:
         With a Motion / BVH seed: a :class:`motionzoo.Motion` on the model's skeleton (the
@@ -284,7 +303,9 @@ def generate(
     Raises:
         ValueError: bad seed shape / values, a seed lacking the model's joints or too short for
             its window, frames with another number of values than the model takes, unknown
-            ``mode``, negative ``n_frames``, or ``mode="stateful"`` for a model without ``step``.
+            ``mode``, negative ``n_frames``, or ``mode="stateful"`` for a model without ``step``;
+            ``sample=True`` for a model without a stochastic head, a ``temperature`` that is not
+            > 0, or a ``random_state`` of another kind.
         motionzoo.conventions.ConventionsError: (a ValueError) a Motion / BVH seed for a model
             without conventions, or an array seed that does not fit such a model.
 
@@ -318,7 +339,8 @@ def generate(
     frames = _generate_arrays(model, seed, n_frames, mode=mode, batch_size=batch_size,
                               normalizer=normalizer, verbose=verbose,
                               representation=representation, parents=parents,
-                              constrain_bones=constrain_bones)
+                              constrain_bones=constrain_bones, sample=sample,
+                              temperature=temperature, random_state=random_state)
     if fix_feet:
         frames = _fix_feet(frames, seed, conv, skeleton, parents, fps)
     if not motion_seed:
@@ -356,6 +378,9 @@ def generate_chunks(
     representation: Any = None,
     parents: Any = None,
     constrain_bones: bool | None = None,
+    sample: bool = False,
+    temperature: float = 1.0,
+    random_state: Any = None,
 ) -> Iterator[np.ndarray]:
     """:func:`generate` on an array seed, ``chunk`` frames at a time: for takes longer than memory.
 
@@ -370,8 +395,8 @@ def generate_chunks(
 
     Args:
         model, seed, n_frames, mode, batch_size, normalizer, verbose, representation, parents,
-            constrain_bones: as :func:`generate` with an array seed (a Motion / BVH seed: take its
-            window with :func:`prepare_seed` first).
+            constrain_bones, sample, temperature, random_state: as :func:`generate` with an
+            array seed (a Motion / BVH seed: take its window with :func:`prepare_seed` first).
         chunk: frames per part (>= 1); default :data:`STREAM_CHUNK` (10,000).
 
     Returns:
@@ -402,7 +427,8 @@ def generate_chunks(
     parts = _generate_chunks(model, seed, n_frames, chunk=STREAM_CHUNK if chunk is None else chunk,
                              mode=mode, batch_size=batch_size, normalizer=normalizer, verbose=verbose,
                              representation=representation, parents=parents,
-                             constrain_bones=constrain_bones)
+                             constrain_bones=constrain_bones, sample=sample,
+                             temperature=temperature, random_state=random_state)
     next(parts)                                      # every check, before the first frame
 
     def shaped():
@@ -679,12 +705,16 @@ def _generate_arrays(
     representation: Any = None,
     parents: Any = None,
     constrain_bones: bool | None = None,
+    sample: bool = False,
+    temperature: float = 1.0,
+    random_state: Any = None,
 ) -> np.ndarray:
     """:func:`generate` on array seeds with every convention given explicitly: the whole take in
     memory (bounded by :func:`check_output_size`), as one part of :func:`_generate_chunks`."""
     parts = _generate_chunks(model, seed, n_frames, chunk=None, mode=mode, batch_size=batch_size,
                              normalizer=normalizer, verbose=verbose, representation=representation,
-                             parents=parents, constrain_bones=constrain_bones)
+                             parents=parents, constrain_bones=constrain_bones, sample=sample,
+                             temperature=temperature, random_state=random_state)
     shape = next(parts)                     # the output's (N, n_frames, 3J), once checked
     out = [part for part in parts]
     result = out[0] if len(out) == 1 else np.empty(shape, dtype=np.float32)
@@ -692,7 +722,8 @@ def _generate_arrays(
 
 
 def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normalizer, verbose,
-                     representation, parents, constrain_bones):
+                     representation, parents, constrain_bones, sample=False, temperature=1.0,
+                     random_state=None):
     """The generation core: first the output shape (N, n_frames, 3J), then (N, k, 3J) float32 global
     frames, ``chunk`` frames at a time (None: all in one), continuing one another exactly: the
     recurrent state (or the window) of every seed batch lives on between the parts, and the root
@@ -707,6 +738,7 @@ def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normaliz
     batch_size = int(batch_size)
     if chunk is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
         raise ValueError(f"generate: chunk must be an integer >= 1 frames; found {chunk!r}")
+    draw = _sampler(model, sample, temperature, random_state)
     arr, _ = _check_seed(seed)
     if mode == "auto":
         mode = "stateful" if _supports_stateful(model) else "window"
@@ -753,7 +785,7 @@ def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normaliz
         for start in range(0, n_seeds, batch_size):
             x = ops.convert_to_tensor(arr[start:start + batch_size])
             post = _identity if projector is None else projector.select(slice(start, start + batch_size))
-            runners.append(run(model, x, post))
+            runners.append(run(model, x, post, draw))
     done = 0
     for first in range(0, n_frames, chunk):
         k = min(chunk, n_frames - first)
@@ -782,6 +814,27 @@ def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normaliz
                 f"Train longer or with a lower learning rate, or check the model",
                 frame=at, frames=result[0] if np.ndim(seed) == 2 else result)
         yield result
+
+
+def _sampler(model: Any, sample: Any, temperature: Any, random_state: Any):
+    """The FrameSampler ``sample=True`` feeds back, or None; every argument checked."""
+    from motionzoo.models.heads import FrameSampler, check_temperature, make_generator
+
+    if not isinstance(sample, (bool, np.bool_)):
+        raise ValueError(f"generate: sample must be True or False; found {sample!r}")
+    check_temperature(temperature)
+    if not sample:
+        make_generator(random_state)   # a malformed random_state is refused either way
+        return None
+    head = getattr(model, "output_distribution", None)
+    if head is None:
+        raise ValueError(
+            f"generate: sample=True draws from a stochastic output head, and model "
+            f"{getattr(model, 'name', type(model).__name__)!r} has none (its head predicts one "
+            f"frame). Build a model with one, e.g. motionzoo.build(name, output_head='gaussian') "
+            f"or output_head='mdn', mixtures=5 (architecture: {{output_head: gaussian}} in a zoo "
+            f"entry, as lstm3_long_small_gauss), and train it; or leave sample=False")
+    return FrameSampler(head, temperature, random_state)
 
 
 class _RootCarry:

@@ -11,6 +11,7 @@ from typing import Any, Sequence
 
 import keras
 
+from motionzoo.models.heads import DistributionHead
 from motionzoo.models.schemes import TrainingScheme
 
 OUTPUT_MODES = ("last", "sequence")
@@ -176,7 +177,29 @@ class MotionModel(keras.Model):
         if self.input_dim is None:
             self.input_dim = input_shape[-1]
 
+    @property
+    def output_distribution(self) -> DistributionHead | None:
+        """The stochastic output head (the last head layer, a
+        :class:`~motionzoo.models.heads.DistributionHead`), or None for a deterministic model."""
+        last = self.head_layers[-1] if self.head_layers else None
+        return last if isinstance(last, DistributionHead) else None
+
+    def _head_output(self, h, frame):
+        """``(frame, params)``: the frame deterministic consumers get and, for a stochastic head,
+        its distribution parameters (None otherwise)."""
+        dist = self.output_distribution
+        if dist is None:
+            return self._head(h, frame), None
+        for layer in self.head_layers[:-1]:
+            h = layer(h)
+        params = dist(h)
+        if self.residual:
+            params = dist.shift(params, frame)
+        return dist.frame(params), params
+
     def _head(self, h, frame):
+        if self.output_distribution is not None:
+            return self._head_output(h, frame)[0]
         for layer in self.head_layers:
             h = layer(h)
         if self.residual:
@@ -184,6 +207,23 @@ class MotionModel(keras.Model):
         return h
 
     def call(self, inputs, training=None):
+        """The predicted frame(s). A stochastic head returns its mean / mode frame here and keeps
+        the distribution parameters of this call for :meth:`compute_loss` (see
+        :meth:`distribution`)."""
+        if self.output_distribution is None:
+            return self._forward(inputs, training)[0]
+        frame, params = self._forward(inputs, training)
+        # Keras' train/test step calls compute_loss(y_pred=frame) right after this call
+        object.__setattr__(self, "_last_params", (frame, params))
+        return frame
+
+    def distribution(self, inputs, training=None):
+        """The stochastic head's packed parameters for ``inputs`` (B, T, D): (B, P) in ``"last"``
+        mode, (B, T, P) in ``"sequence"`` mode (layout: the head's class). None for a
+        deterministic model."""
+        return self._forward(inputs, training)[1]
+
+    def _forward(self, inputs, training=None):
         if training and self.recurrent_layers:
             scheme = self.training_scheme
             std = scheme.noise_std(self.training_epoch)
@@ -198,15 +238,22 @@ class MotionModel(keras.Model):
         if self.output_mode == "last":
             if len(h.shape) == 3:
                 h = h[:, -1, :]
-            return self._head(h, inputs[:, -1, :])
-        return self._head(h, inputs)
+            return self._head_output(h, inputs[:, -1, :])
+        return self._head_output(h, inputs)
 
     def compute_loss(self, x=None, y=None, y_pred=None, sample_weight=None, training=True):
         """The compiled loss, plus ``training.bone_loss`` times the bone-length term
         (:class:`motionzoo.bones.BoneLengthLoss`) while training, when that weight is set (a zoo
         entry's ``loss: {mse: 1.0, bone_length: w}`` sets the same weight, through ``build``).
-        Validation and evaluation losses stay the compiled loss alone."""
-        loss = super().compute_loss(x, y, y_pred, sample_weight, training=training)
+        Validation and evaluation losses stay the compiled loss alone.
+
+        With a stochastic head (``architecture.output_head``) the compiled loss is replaced by
+        the head's negative log-likelihood per value (training and validation alike); the bone
+        term still applies to ``y_pred``, the mean / mode frame."""
+        if self.output_distribution is None:
+            loss = super().compute_loss(x, y, y_pred, sample_weight, training=training)
+        else:
+            loss = self._nll_loss(x, y, y_pred, sample_weight, training)
         weight = self.training_scheme.bone_loss
         if not (training and weight > 0 and y is not None and y_pred is not None):
             return loss
@@ -218,13 +265,25 @@ class MotionModel(keras.Model):
             object.__setattr__(self, "_bone_term", term)   # plain data, nothing to track
         return loss + weight * term[1](y, y_pred)
 
+    def _nll_loss(self, x, y, y_pred, sample_weight, training):
+        last = getattr(self, "_last_params", None)
+        object.__setattr__(self, "_last_params", None)   # let the graph go
+        if last is not None and last[0] is y_pred:
+            params = last[1]
+        else:   # y_pred not from the last call: recompute its parameters
+            params = self._forward(x, training)[1]
+        loss = self.output_distribution.nll(y, params, sample_weight)
+        for extra in self.losses:   # regularisers, as Keras' compute_loss adds them
+            loss = loss + keras.ops.cast(extra, loss.dtype)
+        return loss
+
     def _feedback_call(self, inputs, ratio: float):
         """Sequence-mode forward pass in which some input frames are the model's own previous
         predictions (auto-conditioning's blocks, or scheduled sampling's coin per sequence)."""
         scheme = self.training_scheme
         batch, steps = int(inputs.shape[0]), int(inputs.shape[1])
         states = self.get_initial_state(batch)
-        outputs, previous = [], None
+        outputs, params, previous = [], [], None
         for t in range(steps):
             frame = inputs[:, t]
             if t > 0:
@@ -235,9 +294,11 @@ class MotionModel(keras.Model):
                     real = keras.random.uniform((batch, 1)) < ratio
                     frame = keras.ops.where(real, frame, previous)
             h, states = self._step_layers(frame, states, record_grad=True)
-            previous = self._head(h, frame)
+            previous, p = self._head_output(h, frame)
             outputs.append(previous)
-        return keras.ops.stack(outputs, axis=1)
+            params.append(p)
+        stacked = None if params[0] is None else keras.ops.stack(params, axis=1)
+        return keras.ops.stack(outputs, axis=1), stacked
 
     def _step_layers(self, frame, states, record_grad=False):
         if self._states_per_layer is None:
@@ -268,7 +329,7 @@ class MotionModel(keras.Model):
             states.extend(layer.get_initial_state(batch_size))
         return states
 
-    def step(self, frame, states: list):
+    def step(self, frame, states: list, *, sampler=None):
         """Advance one frame: ``frame`` (B, D) and ``states`` -> (next frame (B, D), new states).
 
         Feeding the frames of a seed one by one from ``get_initial_state`` gives, at the last
@@ -277,6 +338,8 @@ class MotionModel(keras.Model):
         Args:
             frame: the current frame, (B, D).
             states: the flat state list from ``get_initial_state`` or the previous ``step``.
+            sampler: for a stochastic head, a :class:`motionzoo.models.heads.FrameSampler`: the
+                next frame is drawn from the head instead of being its mean / mode.
 
         Returns:
             ``(next_frame, new_states)``.
@@ -289,6 +352,8 @@ class MotionModel(keras.Model):
                              f"tensors, got {len(states)}")
         frame = keras.ops.convert_to_tensor(frame)  # a residual head adds it to a tensor
         h, new_states = self._step_layers(frame, states)
+        if sampler is not None and self.output_distribution is not None:
+            return sampler(self._head_output(h, frame)[1]), new_states
         return self._head(h, frame), new_states
 
     # --- serialisation --------------------------------------------------------------------

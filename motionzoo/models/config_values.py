@@ -56,7 +56,24 @@ def _number(value: Any) -> float | None:
     return float(value)
 
 
+_OUTPUT_HEADS = ("deterministic", "gaussian", "mdn")   # motionzoo.models.heads.OUTPUT_HEADS
+
+
+def _check_head(arch: Mapping, where: Any) -> None:
+    head = arch.get("output_head", "deterministic")
+    if head not in _OUTPUT_HEADS:
+        raise _error(where, "architecture.output_head", f"one of {', '.join(_OUTPUT_HEADS)}", head)
+    mixtures = arch.get("mixtures")
+    if head == "mdn" and (_whole(mixtures) is None or _whole(mixtures) < 1):
+        raise _error(where, "architecture.mixtures",
+                     "a whole number >= 1 of Gaussian components (output_head: mdn)", mixtures)
+    if head != "mdn" and mixtures is not None:
+        raise _error(where, "architecture.mixtures",
+                     f"no value: only output_head: mdn reads it (output_head is {head!r})", mixtures)
+
+
 def _check_architecture(arch: Mapping, where: Any) -> None:
+    _check_head(arch, where)
     layers = arch.get("layers")
     if layers is not None and (_whole(layers) is None or _whole(layers) < 1):
         raise _error(where, "architecture.layers", "a whole number >= 1", layers)

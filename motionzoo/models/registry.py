@@ -81,6 +81,8 @@ _TRAINING_FIELDS = ("scheme", "ground_truth_frames", "condition_frames", "teache
                     "teacher_forcing_end", "decay_epochs", "input_noise", "noise_ramp_epochs",
                     "monitor", "bone_loss")
 _GENERATION_FIELDS = ("constrain_bones",)
+# Architecture fields every entry accepts as overrides, whether or not its YAML sets them.
+_ARCHITECTURE_OPTIONS = ("output_head", "mixtures")
 
 
 #: Fields a written config may have besides TOP_LEVEL_FIELDS: ``base`` (merged away on reading).
@@ -407,7 +409,8 @@ def valid_overrides(config: Mapping) -> list[str]:
     the optional data, training and generation fields, plus ``optimizer``, ``learning_rate``
     and ``loss``."""
     return sorted(set(config.get("architecture", {})) | set(config.get("data", {}))
-                  | set(_DATA_OPTIONS) | set(_TRAINING_FIELDS) | set(_GENERATION_FIELDS)
+                  | set(_DATA_OPTIONS) | set(_ARCHITECTURE_OPTIONS) | set(_TRAINING_FIELDS)
+                  | set(_GENERATION_FIELDS)
                   | set(_SPECIAL_OVERRIDES))
 
 
@@ -430,7 +433,7 @@ def apply_overrides(config: dict, overrides: Mapping[str, Any]) -> dict:
             cfg["optimizer"] = opt
         elif key in ("optimizer", "loss"):
             cfg[key] = value
-        elif key in cfg["architecture"]:
+        elif key in cfg["architecture"] or key in _ARCHITECTURE_OPTIONS:
             cfg["architecture"][key] = value
         elif key in _TRAINING_FIELDS:
             cfg.setdefault("training", {})[key] = value

@@ -38,6 +38,7 @@ import keras
 import torch
 
 from motionzoo.models.base import MotionModel
+from motionzoo.models.heads import DistributionHead
 from motionzoo.models.layers import _rnn_kernels as K
 from motionzoo.models.layers.recurrent import _TANHS, MotionGRU, MotionLSTM, _gate_name
 
@@ -206,12 +207,14 @@ class FrameStepper:
         batch_size: the number of sequences B (buffers and packed weights are made for it).
         cuda_graph: on CUDA, capture one frame in a CUDA graph and replay it. Off by default
             until it has been measured on a GPU (no GPU was available where it was written).
+        sampler: for a stochastic head (:mod:`motionzoo.models.heads`), a ``FrameSampler``:
+            each frame is drawn from the head's distribution; None: its mean / mode frame.
 
     Use :meth:`from_model`, which returns None for models this cannot run exactly.
     The weights are read when the stepper is made: make a new one after training further.
     """
 
-    def __init__(self, model: Any, batch_size: int, *, cuda_graph: bool = False):
+    def __init__(self, model: Any, batch_size: int, *, cuda_graph: bool = False, sampler: Any = None):
         layers = list(model.recurrent_layers)
         first = layers[0].cell.kernel
         device = first.value.device
@@ -224,7 +227,11 @@ class FrameStepper:
             self.layers.append(kind(layer, in_dim, self.batch, dtype, device))
             in_dim = layer.cell.units
         self.head = [(_value(d.kernel).to(dtype).to(device),
-                      _value(d.bias).to(dtype).to(device) if d.use_bias else None) for d in model.head_layers]
+                      _value(d.bias).to(dtype).to(device) if getattr(d, "use_bias", True) else None)
+                     for d in model.head_layers]
+        # a stochastic head's linear layer gives its packed parameters; the frame comes after
+        self.dist = model.output_distribution
+        self.sampler = sampler
         self.residual = bool(model.residual)
         self._graph = None
         self._use_graph = bool(cuda_graph) and device.type == "cuda"
@@ -244,7 +251,9 @@ class FrameStepper:
                 return None
             if isinstance(layer, MotionGRU) and not getattr(cell, "reset_after", True):
                 return None
-        for dense in model.head_layers:
+        for i, dense in enumerate(model.head_layers):
+            if isinstance(dense, DistributionHead) and i == len(model.head_layers) - 1 and dense.built:
+                continue
             if type(dense) is not keras.layers.Dense or dense.activation not in _LINEAR or not dense.built:
                 return None
         return cls(model, batch_size, **kwargs)
@@ -274,9 +283,16 @@ class FrameStepper:
                 self.layers[i + 1].input().copy_(h)
         for w, b in self.head:
             h = torch.mm(h, w) if b is None else torch.addmm(b, h, w)
+        if self.dist is not None:
+            return self.dist.shift(h, frame) if self.residual else h
         if self.residual:
             h = frame + h if self.head else frame.clone()
         return h
+
+    def _output(self, out: torch.Tensor) -> torch.Tensor:
+        if self.dist is None:
+            return out
+        return self.sampler(out) if self.sampler is not None else self.dist.frame(out)
 
     @torch.no_grad()
     def __call__(self, frame: Any) -> torch.Tensor:
@@ -287,11 +303,11 @@ class FrameStepper:
                              f"got {tuple(frame.shape)}")
         self.layers[0].input().copy_(frame)
         if not self._use_graph:
-            return self._frame()
+            return self._output(self._frame())
         if self._graph is None:
             self._capture()
         self._graph.replay()
-        return self._graph_out.clone()
+        return self._output(self._graph_out.clone())
 
     def _capture(self) -> None:  # pragma: no cover - needs CUDA
         # Warm up on a side stream (as torch.cuda.graphs asks), then capture one frame; the

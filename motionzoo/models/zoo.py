@@ -13,6 +13,7 @@ import keras
 import numpy as np
 
 from motionzoo.models.base import MotionModel
+from motionzoo.models.heads import GaussianHead, MixtureDensityHead
 from motionzoo.models.layers.kinematics import ForwardKinematics
 from motionzoo.models.layers.recurrent import MotionGRU, MotionLSTM
 from motionzoo.models.registry import ConfigError, register_builder, register_zoo_entries
@@ -63,6 +64,28 @@ def _dense(cfg: Mapping, units: int, name: str) -> keras.layers.Dense:
                               bias_initializer=_field(cfg, "output_bias_initializer"), name=name)
 
 
+def _output_head(cfg: Mapping, units: int, name: str) -> keras.layers.Layer:
+    """The head the entry's ``architecture.output_head`` names: ``deterministic`` (also when
+    the field is left out, as every entry before stochastic heads) is ``Dense(units)``;
+    ``gaussian`` a :class:`GaussianHead`; ``mdn`` a :class:`MixtureDensityHead` of
+    ``architecture.mixtures`` components."""
+    kind = cfg["architecture"].get("output_head", "deterministic")
+    if kind == "deterministic":
+        return _dense(cfg, units, name)
+    if _field(cfg, "output_activation") not in (None, "linear"):
+        raise ConfigError(f"config {cfg['name']!r}: output_head {kind!r} predicts the parameters of "
+                          f"a distribution and needs output_activation: linear, found "
+                          f"{_field(cfg, 'output_activation')!r}")
+    init = dict(kernel_initializer=_field(cfg, "output_kernel_initializer"),
+                bias_initializer=_field(cfg, "output_bias_initializer"), name=name)
+    if kind == "gaussian":
+        return GaussianHead(units, **init)
+    if kind == "mdn":
+        return MixtureDensityHead(units, mixtures=_field(cfg, "mixtures"), **init)
+    raise ConfigError(f"config {cfg['name']!r}: architecture.output_head must be one of "
+                      f"deterministic, gaussian, mdn; found {kind!r}")
+
+
 def _model(cfg: Mapping, recurrent, head, *, input_dim: int, window, residual=None) -> MotionModel:
     return MotionModel(recurrent, head, output_mode=_field(cfg, "output_mode"),
                        residual=_field(cfg, "residual") if residual is None else residual,
@@ -83,7 +106,7 @@ def stacked_rnn(cfg: Mapping, *, input_dim: int, window=None, **_) -> MotionMode
         input_dim: features per frame; the head predicts the same number.
         window: window length recorded on the model.
     """
-    return _model(cfg, _recurrent_stack(cfg), [_dense(cfg, input_dim, "output")],
+    return _model(cfg, _recurrent_stack(cfg), [_output_head(cfg, input_dim, "output")],
                   input_dim=input_dim, window=window)
 
 
@@ -124,6 +147,10 @@ def lstm3_fk(cfg, *, input_dim: int, window=None, skeleton=None, normalizer=None
     if input_dim != 3 * len(names):
         raise ConfigError(f"lstm3_fk: input_dim {input_dim} does not match the skeleton's "
                           f"{len(names)} joints (3 * J = {3 * len(names)})")
+    if cfg["architecture"].get("output_head", "deterministic") != "deterministic":
+        raise ConfigError(f"config {cfg['name']!r}: lstm3_fk's head is forward kinematics; "
+                          f"output_head {cfg['architecture']['output_head']!r} is for builder "
+                          f"stacked_rnn")
     affine = _normalizer_affine(normalizer, input_dim)
     fk = ForwardKinematics(names, parents, offsets, output_scale=affine and affine[0],
                            output_shift=affine and affine[1], name="forward_kinematics")
