@@ -470,6 +470,18 @@ class MotionSequence(keras.utils.PyDataset):
         Returns:
             ``(seed (N, window, 3J), truth (N, n_frames, 3J))`` float32.
         """
+        pick = self._seed_pick(n_seeds, n_frames, warn=True)
+        fi, st = self._file_idx[pick], self._start[pick]
+        seed = gather(self._store.arrays, fi, st, self.window)
+        truth = gather(self._store.arrays, fi, st, n_frames, offset=self.window)
+        if self.root == "window":
+            origin = seed[:, 0, :3] * self._hmask
+            subtract_origin_inplace(seed, origin)
+            subtract_origin_inplace(truth, origin)
+        return seed, truth
+
+    def _seed_pick(self, n_seeds: int, n_frames: int, warn: bool = False) -> np.ndarray:
+        """Indices of the windows :meth:`seeds` returns, in its order."""
         n_seeds, n_frames = int(n_seeds), int(n_frames)
         if n_seeds < 1 or n_frames < 1:
             raise ValueError(f"n_seeds and n_frames must be >= 1; got {n_seeds}, {n_frames}")
@@ -481,19 +493,36 @@ class MotionSequence(keras.utils.PyDataset):
                              f"(window={self.window}, longest file {longest} frames, "
                              f"{self.n_windows} windows); ask for fewer frames")
         if ok.size < n_seeds:
-            warnings.warn(f"only {ok.size} windows are followed by {n_frames} frames; "
-                          f"returning {ok.size} seeds instead of {n_seeds}", stacklevel=2)
-            pick = ok
-        else:
-            pick = ok[np.round(np.linspace(0, ok.size - 1, n_seeds)).astype(np.int64)]
-        fi, st = self._file_idx[pick], self._start[pick]
-        seed = gather(self._store.arrays, fi, st, self.window)
-        truth = gather(self._store.arrays, fi, st, n_frames, offset=self.window)
-        if self.root == "window":
-            origin = seed[:, 0, :3] * self._hmask
-            subtract_origin_inplace(seed, origin)
-            subtract_origin_inplace(truth, origin)
-        return seed, truth
+            if warn:
+                warnings.warn(f"only {ok.size} windows are followed by {n_frames} frames; "
+                              f"returning {ok.size} seeds instead of {n_seeds}", stacklevel=3)
+            return ok
+        return ok[np.round(np.linspace(0, ok.size - 1, n_seeds)).astype(np.int64)]
+
+    def seed_labels(self, n_seeds: int, n_frames: int) -> dict[str, np.ndarray]:
+        """``{field: (N,) label ids}`` of the takes the windows of :meth:`seeds` come from, row
+        for row (same arguments); empty without labels.
+
+        Example:
+            >>> ds.seed_labels(8, 60)["content"][:3]                              # doctest: +SKIP
+            array([12, 12, 0])
+        """
+        pick = self._seed_pick(n_seeds, n_frames)
+        return {f: ids[pick] for f, ids in self.window_labels.items()}
+
+    def take_positions(self) -> list[np.ndarray]:
+        """The whole takes (files) this dataset has windows of, in raw units: one (F_i, 3J)
+        array each, in file order (views of the shared arrays: do not write into them)."""
+        return [self._store.arrays[int(i)] for i in np.unique(self._file_idx)]
+
+    def with_labels(self, labels: Any) -> "MotionSequence":
+        """The same windows (and normaliser, shuffling, ...) with other labels per take, e.g. a
+        classifier's (``ds.with_labels(classifier.labels)``: its vocabularies' ids).
+
+        Raises:
+            LabelError: a file the labels do not label (naming it and the pattern or table).
+        """
+        return self.subset(self._file_idx, self._start, labels=labels)
 
     def subset(self, file_idx: np.ndarray, start: np.ndarray, **overrides: Any) -> "MotionSequence":
         """A MotionSequence over some of this one's windows, sharing its positions (no copy)."""

@@ -66,6 +66,7 @@ def evaluate_models(
     bones: Any = "rigid",
     feet: Any = "auto",
     up: Any = "y",
+    classifier: Any = None,
 ) -> EvaluationReport:
     """Generate from the same seeds with every model and score them next to ground truth.
 
@@ -108,6 +109,15 @@ def evaluate_models(
             leaves the columns out when the rig has none (``settings["feet"]`` is then None);
             names or indices to give them; None for no foot columns.
         up: the up axis of the positions (``"y"``), for the foot figures.
+        classifier: a motion classifier (a :class:`~motionzoo.models.classifier.MotionClassifier`,
+            e.g. ``motionzoo.load(a classifier_gru run or preset)``, a Run of one or its
+            ``.keras`` file)
+            to add the recognition columns (:mod:`motionzoo.evaluation.recognition`):
+            ``acc_<field>``, ``fid``, ``diversity``, ``multimodality_<field>``. The requested
+            label of a seed's takes is the label of the file the seed comes from (the models
+            continue seeds); ``test_data`` must then be a MotionSequence of files the
+            classifier's labels name, at its frame rate. The sample counts and caps are in
+            ``settings["recognition"]``.
 
     Returns:
         An :class:`EvaluationReport`; rows are the models in order, then ``"ground truth"``.
@@ -145,8 +155,17 @@ def evaluate_models(
     found_feet = resolve_feet(feet, data)
     if found_feet is not None:
         common.update(feet=found_feet, up=up)
+    scorer = None
+    if classifier is not None:   # before any generation: its errors come first
+        from motionzoo.evaluation.recognition import RecognitionScorer
+
+        scorer = RecognitionScorer(classifier, test_data, int(data.seed.shape[0]),
+                                   int(data.truth.shape[1]))
+        if len(next(iter(scorer.requested.values()))) != data.seed.shape[0]:
+            raise ValueError("evaluate_models: the seeds and their labels disagree in number")
     names = [str(n) for n in models] + [GROUND_TRUTH]
     diverged: dict[str, int] = {}
+    recognized: dict[str, dict] = {}
     scores = {}
     for name, entry in models.items():
         # (model, normalizer[, representation]): a model trained with its own normaliser and
@@ -164,10 +183,15 @@ def evaluate_models(
                 frames = np.asarray(error.frames, dtype=np.float64)
                 diverged[str(name)] = int(error.frame)
         scores[str(name)] = score_motion(frames, data.seed, data.parents, cm, **common)
+        if scorer is not None:
+            recognized[str(name)] = scorer.score(frames)
     scores[GROUND_TRUTH] = score_motion(data.truth, data.seed, data.parents, cm, **common)
+    if scorer is not None:
+        recognized[GROUND_TRUTH] = scorer.score(data.truth)
     return EvaluationReport(
         names=names,
-        table={n: table_row(scores[n], energy_threshold, horizons) for n in names},
+        table={n: {**table_row(scores[n], energy_threshold, horizons), **recognized.get(n, {})}
+               for n in names},
         ijv_per_frame={n: scores[n]["ijv_per_frame"] for n in names},
         ijv_per_joint={n: scores[n]["ijv_per_joint"] for n in names},
         ijv_per_sample={n: scores[n]["ijv_per_sample"] for n in names},
@@ -188,5 +212,7 @@ def evaluate_models(
                   "energy_threshold": energy_threshold,
                   "feet": None if found_feet is None else list(found_feet.names), "up": up,
                   # model -> first generated frame that was NaN or infinite (its figures are NaN)
-                  "diverged": diverged},
+                  "diverged": diverged,
+                  # the classifier's columns: counts, caps, what was requested (None: none)
+                  "recognition": None if scorer is None else scorer.settings()},
     )

@@ -66,6 +66,15 @@ def markdown(report: Any, digits: int = 3) -> str:
         text += f"\n{name}: diverged (NaN or infinite output) at generated frame {frame}\n"
     for line in report.settings.get("overlap") or []:   # evaluate --allow-overlap
         text += f"\nwarning: not held out: {line}\n"
+    rec = report.settings.get("recognition")
+    if rec:   # evaluate --classifier: what the recognition columns were computed on
+        text += (f"\nrecognition ({rec['classifier']}): acc_* against {rec['requested']}; fid over "
+                 f"{rec['reference_windows']} windows of the real test takes; diversity S_d = "
+                 f"{rec['diversity_pairs']}, multimodality S_l = "
+                 + ", ".join(f"{f}: {n}" for f, n in rec["multimodality_pairs"].items())
+                 + f", over {rec['takes']} takes\n")
+        for line in rec.get("notes") or []:
+            text += f"note: {line}\n"
     return text
 
 

@@ -34,8 +34,12 @@ from motionzoo.data.labels import LabelError, TakeLabels, resolve_labels
 from motionzoo.models.layers.recurrent import MotionGRU
 from motionzoo.models.registry import ConfigError, build, register_builder, resolve_config
 
-__all__ = ["LabelledWindows", "MotionClassifier", "classifier_gru", "classify", "fit_classifier",
-           "take_windows"]
+__all__ = ["CLASSIFIER_BUILDERS", "LabelledWindows", "MotionClassifier", "classifier_gru", "classify",
+           "fit_classifier", "take_windows"]
+
+#: builders whose entries are classifiers: a run trains them on labelled windows (no next-frame
+#: callbacks), see :func:`motionzoo.runs.plan.model_kind`
+CLASSIFIER_BUILDERS = frozenset({"classifier_gru"})
 
 #: architecture fields the builder reads (no defaults here: the YAML holds them)
 _ARCH_FIELDS = ("layers", "units", "feature_units", "feature_activation", "recurrent_activation",

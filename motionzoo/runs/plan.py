@@ -41,13 +41,14 @@ _DEFAULT_PATIENCE = 5
 #: they were recorded had these.
 _QUALITY_DEFAULTS = {"quality_frames": 60, "quality_seeds": 8}
 #: How a run's data were split; recorded in config.yaml so evaluation finds the same test windows.
-SPLIT_FIELDS = ("seed", "val", "test", "by", "joints", "cm_per_unit", "joint_map", "min_shared")
+SPLIT_FIELDS = ("seed", "val", "test", "by", "joints", "cm_per_unit", "joint_map", "min_shared",
+                "labels")
 
 
 def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None, test: Any = None,
                 cm_per_unit: float | None = None, by: str = "window", joints: Any = None,
                 normalizer: Any = None, verbose: Any = "auto", joint_map: Any = None,
-                min_shared: float | None = None):
+                min_shared: float | None = None, labels: Any = None):
     """Train / validation / test MotionSequences for ``config``'s data settings.
 
     Args:
@@ -64,6 +65,8 @@ def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None,
         min_shared: the least share of joints ``joints="shared"`` keeps (default 0.5).
         normalizer: a fitted Normalizer to use instead of fitting one (a resumed run's).
         verbose: progress while reading the files (see :class:`motionzoo.data.MotionSequence`).
+        labels: label fields per take for every part (see :mod:`motionzoo.data.labels`; a run
+            passes its recorded labels config); default the config's ``data.labels``, if any.
     """
     from motionzoo.data import MotionSequence, split
     from motionzoo.data.splits import default_parts
@@ -73,6 +76,9 @@ def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None,
                                    "fps", "augment", "up_axis") if k in data}
     if normalizer is not None:
         kwargs["normalizer"] = normalizer
+    labels = data.get("labels") if labels is None else labels
+    if labels is not None:
+        kwargs["labels"] = labels
     if val is None or test is None:
         probe = MotionSequence(source, window=kwargs.get("window", 200), step=kwargs.get("step", 100),
                                normalize=False, shuffle=False, joints=joints, fps=kwargs.get("fps"),
@@ -88,6 +94,59 @@ def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None,
     return split(source, val=val, test=test, by=by, seed=seed, cm_per_unit=cm_per_unit,
                  joints=joints, verbose=verbose, joint_map=joint_map,
                  min_shared=0.5 if min_shared is None else min_shared, **kwargs)
+
+
+def model_kind(config: Mapping) -> str:
+    """``"classifier"`` for an entry whose builder makes a motion classifier (it is trained on
+    labelled windows, with cross-entropy; no next-frame callbacks), else ``"next_frame"``."""
+    from motionzoo.models.classifier import CLASSIFIER_BUILDERS
+
+    return "classifier" if config.get("builder") in CLASSIFIER_BUILDERS else "next_frame"
+
+
+def describe_labels(record: Mapping | None) -> str:
+    """A labels config as messages name it: its source and the sizes of its vocabularies.
+
+    Example:
+        >>> describe_labels({"preset": "bandai", "pattern": "x", "table": None,
+        ...                  "vocabularies": {"content": ["bow", "walk"]}})
+        "preset 'bandai' (content: 2 labels)"
+    """
+    if not record:
+        return "none"
+    if record.get("preset"):
+        what = f"preset {record['preset']!r}"
+    elif record.get("pattern") is not None:
+        what = f"pattern {record['pattern']!r}"
+    else:
+        table = record.get("table")
+        what = f"table {table}" if isinstance(table, str) else "an inline table"
+    vocab = record.get("vocabularies") or {}
+    sizes = ", ".join(f"{f}: {len(v)} labels" for f, v in vocab.items())
+    return what + (f" ({sizes})" if sizes else "")
+
+
+def _labels_record(labels: Any, source: Any) -> dict | None:
+    """What a run records of its labels: the config of ``labels`` (a preset's name, a CSV/JSON
+    path, a config mapping or a TakeLabels) with the vocabularies of all the run's files, checked
+    on every file now, so a file the pattern or table does not label is refused before anything
+    is written (the message names the file and the pattern or table)."""
+    import copy
+
+    from motionzoo.data.labels import LabelError, TakeLabels, resolve_labels
+    from motionzoo.data.sources import resolve_paths
+
+    if labels is None:
+        return None
+    try:
+        resolved = resolve_labels(copy.deepcopy(labels) if isinstance(labels, TakeLabels) else labels)
+        files = [str(p) for p in resolve_paths(source) or []]
+        if not resolved.fitted:   # as MotionSequence fits them: a pattern on the files, a table on its rows
+            resolved.fit(None if resolved.kind == "table" else files)
+        resolved.file_ids(files)   # every file labelled, every label in the vocabularies
+    except LabelError as error:
+        raise RunError(f"labels: {error}") from None
+    return resolved.get_config()
 
 
 def run_splits(run: "Run"):
@@ -203,6 +262,8 @@ def describe_run(directory: str | os.PathLike) -> str:
     lines.append(f"split: by {record.get('by')}, seed {record.get('seed')}, window "
                  f"{record.get('window')}, step {record.get('step')}; frames as start:stop "
                  f"(stop exclusive)" + (f" [{record['derived']}]" if record.get("derived") else ""))
+    if training.get("labels"):
+        lines.append(f"labels: {describe_labels(training['labels'])}")
     files = [f["file"] for part in ("train", "val", "test") for f in record.get(part, {}).get("files", [])]
     root = os.path.commonpath([str(Path(f).parent) for f in files]) if files else ""
     if root:
@@ -324,7 +385,7 @@ class _Plan:
 
 def _plan_new(model: Any, directory: Path, *, data, synthetic, epochs, patience, overwrite,
               overrides, seed, cm_per_unit, val, test, by, joints, joint_map=None,
-              min_shared=None, quality_frames=None, quality_seeds=None) -> _Plan:
+              min_shared=None, quality_frames=None, quality_seeds=None, labels=None) -> _Plan:
     """Resolve the config and settings of a new run.
 
     Everything is checked before anything is written: with ``overwrite`` the new run is staged
@@ -347,16 +408,23 @@ def _plan_new(model: Any, directory: Path, *, data, synthetic, epochs, patience,
     if by not in (None, "window", "file"):
         raise RunError(f"by (--split-by) must be 'window' or 'file', found {by!r}")
     digests: dict = {}
-    if not synthetic:   # checks the data (and writes nothing) before the run is staged
+    labels = (config.get("data") or {}).get("labels") if labels is None else labels
+    if labels is None and model_kind(config) == "classifier":
+        raise RunError(f"{config['name']} is a classifier: it trains on labelled takes; pass "
+                       f"--labels (labels=: a preset such as 'bandai', a CSV/JSON table) or give "
+                       f"its data section a labels: field")
+    if not synthetic:   # checks the data and labels (and writes nothing) before the run is staged
         source, data_info = _data_source(data, False, _Place(directory), seed, digests)
+        labels = _labels_record(labels, source)
     place = _Place.for_new_run(directory, overwrite)
     if synthetic:
         try:
             source, data_info = _data_source(data, True, place, seed, digests)
+            labels = _labels_record(labels, source)
         except BaseException:
             place.discard()
             raise
-    training = {"source": source, "seed": seed, "val": val, "test": test,
+    training = {"source": source, "seed": seed, "val": val, "test": test, "labels": labels,
                 "by": by or "window", "joints": joints, "joint_map": joint_map,
                 "min_shared": min_shared,
                 # unknown unless given; the synthetic data are in cm
@@ -371,7 +439,7 @@ def _plan_new(model: Any, directory: Path, *, data, synthetic, epochs, patience,
 
 def _plan_resume(model: Any, directory: Path, *, data, synthetic, epochs, patience, overrides,
                  seed, cm_per_unit, val, test, by, joints, joint_map=None,
-                 min_shared=None, quality_frames=None, quality_seeds=None) -> _Plan:
+                 min_shared=None, quality_frames=None, quality_seeds=None, labels=None) -> _Plan:
     """Read a run's settings back and refuse a resume that asks for different ones."""
     if not (directory / RUN_CONFIG).is_file():
         raise RunError(f"cannot resume {directory}: it holds no run ({RUN_CONFIG} is "
@@ -384,6 +452,8 @@ def _plan_resume(model: Any, directory: Path, *, data, synthetic, epochs, patien
         settings={"seed": seed, "cm_per_unit": cm_per_unit, "val": val, "test": test,
                   "by": by, "joints": joints, "joint_map": joint_map, "min_shared": min_shared,
                   "quality_frames": quality_frames, "quality_seeds": quality_seeds})
+    if labels is not None:
+        diffs += _labels_difference(directory, training, labels)
     if diffs:
         raise RunError(f"cannot resume {directory} with different settings: "
                        + "; ".join(diffs) + ". Resume with the run's own settings "
@@ -413,6 +483,22 @@ def _plan_resume(model: Any, directory: Path, *, data, synthetic, epochs, patien
     normalizer = _load_normalizer(directory / NORMALIZER)
     return _Plan(config, training, source, epochs, patience, normalizer,
                  int(state["epochs_done"]), state, _Place(directory), digests)
+
+
+def _labels_difference(directory: Path, training: Mapping, labels: Any) -> list[str]:
+    """The resume's ``labels`` against the run's recorded ones (source and vocabularies)."""
+    recorded = training.get("labels")
+    try:
+        asked = _labels_record(labels, _run_source(directory, training))
+    except RunError as error:
+        return [f"labels: the run has {describe_labels(recorded)}, the command asks for labels "
+                f"that do not fit its data ({error})"]
+    same = recorded is not None and all(asked.get(k) == recorded.get(k)
+                                        for k in ("preset", "pattern", "table", "vocabularies"))
+    if same:
+        return []
+    return [f"labels: the run has {describe_labels(recorded)}, the command asks for "
+            f"{describe_labels(asked)}"]
 
 
 def _plan_splits(plan: _Plan, verbose: Any = "auto"):
@@ -456,6 +542,8 @@ def _split_file(plan: _Plan, parts: Mapping[str, Any]) -> dict:
             "step": getattr(first, "step", None),
             "frames": "[start, stop) frame ranges per file that the part's windows and their "
                       "targets cover",
+            # the label fields per take and their vocabularies (None: no labels)
+            "labels": plan.training.get("labels"),
             **split_record(parts, labels=labels, digests=plan.digests)}
 
 

@@ -57,6 +57,7 @@ from motionzoo.runs.plan import (
     _plan_resume,
     _plan_splits,
     _progress,
+    model_kind,
 )
 
 
@@ -90,7 +91,7 @@ def train_run(model: str | os.PathLike | Mapping | None, out: str | os.PathLike,
               quality_seeds: int | None = None,
               time_budget: float | None = None, val: Any = None, test: Any = None,
               by: str | None = None, joints: Any = None, joint_map: Any = None,
-              min_shared: float | None = None, callbacks: Sequence[Any] = (),
+              min_shared: float | None = None, labels: Any = None, callbacks: Sequence[Any] = (),
               verbose: Any = "auto") -> Run:
     """Train a zoo entry into a run directory with the paper's training protocol.
 
@@ -129,6 +130,14 @@ def train_run(model: str | os.PathLike | Mapping | None, out: str | os.PathLike,
             or a dict (see :mod:`motionzoo.data.joint_map`); the run records the map itself.
         min_shared: ``joints="shared"`` refuses to keep fewer than this fraction of the largest
             skeleton's joints (default 0.5).
+        labels: label fields per take (:mod:`motionzoo.data.labels`): a preset's name
+            (``"bandai"``), a CSV/JSON table, a labels config or a TakeLabels; default the
+            entry's ``data.labels``. Every file is checked before anything is written, and the
+            run records the config with its vocabularies (``training.labels``), which its
+            MotionSequences (:func:`run_splits`) carry; a resume with other labels is refused.
+            A classifier entry (``classifier_gru``) needs them: it is trained on the labelled
+            windows with its per-field cross-entropy, without the next-frame callbacks
+            (MotionQuality, the training schedule), keeping the epoch of the lowest ``val_loss``.
         callbacks: extra Keras callbacks, run after motionzoo's own.
         verbose: Keras' meaning: 0 silent, 1 progress bars (reading the files, each epoch),
             2 one line per stage and epoch; ``"auto"`` (default) 1, with a bar for the files
@@ -180,23 +189,37 @@ def train_run(model: str | os.PathLike | Mapping | None, out: str | os.PathLike,
     if here.rank > 0:   # rank 0 writes the run; this process trains its shard
         return _train_follower(directory, here, time_budget=time_budget, callbacks=callbacks)
     handshake = _Handshake()
+    created = not directory.exists()
     try:
         check_writable(directory)
         lock = RunLock(directory).acquire()
     except BaseException as error:
         handshake.fail(error)
         raise
+    failed = True
     try:
-        return _train_locked(model, directory, handshake, data=data, synthetic=synthetic,
+        run = _train_locked(model, directory, handshake, data=data, synthetic=synthetic,
                              epochs=epochs, patience=patience, resume=resume, overwrite=overwrite,
                              overrides=dict(overrides or {}), seed=seed, cm_per_unit=cm_per_unit,
                              quality_frames=None if quality_frames is None else int(quality_frames),
                              quality_seeds=None if quality_seeds is None else int(quality_seeds),
                              time_budget=time_budget, val=val, test=test, by=by, joints=joints,
                              joint_map=_joint_map_config(joint_map), min_shared=min_shared,
-                             callbacks=callbacks, verbose=verbose)
+                             labels=labels, callbacks=callbacks, verbose=verbose)
+        failed = False
+        return run
     finally:
         lock.release()
+        if failed and created:
+            _remove_if_empty(directory)
+
+
+def _remove_if_empty(directory: Path) -> None:
+    """A run refused before it wrote anything leaves no directory behind (it made it)."""
+    try:
+        directory.rmdir()   # only an empty directory
+    except OSError:
+        pass
 
 
 def _joint_map_config(joint_map: Any) -> Any:
@@ -235,7 +258,10 @@ def _start_run(directory: Path, plan: _Plan, train_ds: Any,
     directory = plan.place.directory if plan.place is not None else directory
     # the run's seed also fixes the initial weights and the training schemes' noise
     keras.utils.set_random_seed(int(plan.training.get("seed") or 0))
-    net = build(plan.config, dataset=train_ds)
+    if model_kind(plan.config) == "classifier":   # its heads: the run's labels and vocabularies
+        net = build(plan.config, dataset=train_ds, labels=train_ds.labels.get_config())
+    else:
+        net = build(plan.config, dataset=train_ds)
     # model.keras / last.keras carry what generation needs (normaliser, skeleton, ...)
     _attach_conventions(net, train_ds, plan.config)
     normalizer = train_ds.normalizer
@@ -353,9 +379,10 @@ def _repair_best(directory: Path, plan: _Plan, net: keras.Model, history: list[d
 
 def _fit_callbacks(directory: Path, plan: _Plan, *, resume: bool, monitor: str, progress: Mapping,
                    quality: Any, time_budget: float | None, callbacks: Sequence[Any],
-                   seed_weights: list | None = None):
+                   seed_weights: list | None = None, next_frame: bool = True):
     """Step 4: motionzoo's callbacks in their order, then the caller's (``seed_weights``: the
-    resumed run's best weights, for EarlyStopping to restore).
+    resumed run's best weights, for EarlyStopping to restore; ``next_frame=False``: a
+    classifier, without the training schemes' schedule).
 
     Returns:
         ``(callbacks, stopper, checkpoint)``.
@@ -368,8 +395,8 @@ def _fit_callbacks(directory: Path, plan: _Plan, *, resume: bool, monitor: str, 
                              progress["best"] if progress["best"] is not None else math.inf,
                              progress["best_epoch"] if progress["best_epoch"] is not None else -1,
                              place=plan.place)
+    fit_callbacks += [TrainingSchedule()] if next_frame else []
     fit_callbacks += [
-        TrainingSchedule(),
         stopper,
         _HistoryCSV(directory / HISTORY, append=resume, place=plan.place),
         checkpoint,  # after the history: state.json is the last write of an epoch
@@ -449,8 +476,9 @@ def _train_locked(model, directory: Path, handshake: "_Handshake", *, resume, ov
             train_ds, val_ds, _, windows = _plan_splits(
                 plan, verbose if verbose == "auto" else fit_verbose)   # "auto": a bar for long reads
             net, history = (_continue_run if resume else _start_run)(directory, plan, train_ds, windows)
+            next_frame = model_kind(plan.config) != "classifier"
             quality = _motion_quality(val_ds, int(plan.training["quality_frames"]),
-                                      int(plan.training["quality_seeds"]))
+                                      int(plan.training["quality_seeds"])) if next_frame else None
             monitor = _choose_monitor(net, val_ds, quality)
             progress = _progress(plan.state, history, plan.epochs_done, monitor) if resume else \
                 {"best": None, "best_epoch": None, "wait": 0}
@@ -474,7 +502,8 @@ def _train_locked(model, directory: Path, handshake: "_Handshake", *, resume, ov
                                f"(without --devices / torchrun)")
             fit_callbacks, stopper, checkpoint = _fit_callbacks(
                 directory, plan, resume=resume, monitor=monitor, progress=progress, quality=quality,
-                time_budget=time_budget, callbacks=callbacks, seed_weights=best_weights)
+                time_budget=time_budget, callbacks=callbacks, seed_weights=best_weights,
+                next_frame=next_frame)
             if here.size > 1:
                 handshake.send(_plan_message(plan, net, train_ds, windows, monitor, progress, stopper))
                 _reseed_for_rank(plan, here)
