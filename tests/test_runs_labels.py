@@ -151,3 +151,17 @@ def test_an_entrys_data_labels_mapping_reaches_the_run(takes, tmp_path):
                                       "table": None, "vocabularies": {"content": ["bow", "walk"]}}
     train, _, _ = run_splits(load_run(tmp_path / "zv"))
     assert train.label_vocabularies == {"content": ["bow", "walk"]}
+
+
+def test_cli_evaluate_takes_the_classifier_run_directory(clf_run, takes, tmp_path, capsys):
+    zv = tmp_path / "zv"
+    train_run("zero_velocity", zv, data=str(takes), overrides={"window": 30, "step": 10, "fps": 30},
+              verbose=0)
+    out = tmp_path / "eval"
+    rc = main(["evaluate", str(zv), "--classifier", str(clf_run), "--data", str(takes),
+               "--allow-overlap", "--n-frames", "60", "--n-seeds", "6", "--out", str(out)])
+    assert rc == 0
+    table = json.loads((out / "table.json").read_text())
+    assert table["settings"]["recognition"]["takes"] == 6
+    printed = capsys.readouterr().out
+    assert "| acc_content |" in printed and "note: diversity: S_d = 6 pairs, not 200" in printed
