@@ -305,7 +305,7 @@ def _train(args: argparse.Namespace) -> int:
     for item in args.data or []:
         if not Path(item).exists():
             raise CLIError(f"--data {item}: the file or directory does not exist")
-    out = _writable_dir(args.out)
+    out = Path(args.out)   # train_run makes it, and removes it again when it refuses the run
     overrides = parse_overrides(args.overrides)
     if args.up is not None:   # recorded in the run's config (data.up_axis), so evaluation reads alike
         overrides["up_axis"] = args.up
@@ -317,7 +317,7 @@ def _train(args: argparse.Namespace) -> int:
                         val=args.val, test=args.test, by=args.split_by, joints=args.joints,
                         joint_map=args.joint_map, min_shared=args.min_shared,
                         quality_frames=args.quality_frames, quality_seeds=args.quality_seeds,
-                        verbose=args.verbose)
+                        labels=args.labels, verbose=args.verbose)
     except TrainingInterrupted as interrupt:
         devices = os.environ.get(distributed.DEVICES_ENV)
         hint = (f"; continue with: motionzoo train {args.model} --out {out} --resume"
@@ -474,7 +474,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     try:
         report = evaluate_models(models, test, n_frames=args.n_frames, n_seeds=args.n_seeds,
                                  mode=args.mode, batch_size=args.batch_size,
-                                 truth_frames=args.truth_frames)
+                                 truth_frames=args.truth_frames,
+                                 classifier=None if args.classifier is None else load(args.classifier))
     except ValueError as error:
         if "is followed by" not in str(error) or args.truth_frames is not None:
             raise
@@ -559,6 +560,16 @@ def _mapped_seed(args: argparse.Namespace) -> Any:
     return args.seed if mapped is motion else mapped   # the path: messages name the file
 
 
+def _sampling(args: argparse.Namespace) -> dict:
+    """generate()'s sample / temperature / random_state from --sample, --temperature, --random-state."""
+    if not args.sample and (args.temperature is not None or args.random_state is not None):
+        raise CLIError("--temperature and --random-state choose how frames are drawn; add --sample "
+                       "(a model with a stochastic output head)")
+    return dict(sample=bool(args.sample),
+                temperature=1.0 if args.temperature is None else args.temperature,
+                random_state=args.random_state)
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     _writable_dir(out.parent if str(out.parent) else ".")
@@ -604,7 +615,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if out.suffix.lower() in STREAMED_FORMATS and not args.fix_feet:
         # .bvh / .npz are written part by part: memory holds one part, the disk the whole take
         parts = synthesis.generate_chunks(model, seed[None], args.frames, chunk=synthesis.STREAM_CHUNK,
-                                          mode=args.mode)
+                                          mode=args.mode, **_sampling(args))
         head = [seed[None]] if args.include_seed else []
         stream_generated(out, (prepared.to_seed_axes(part[0]) for part in itertools.chain(head, parts)),
                          args.frames + (len(seed) if args.include_seed else 0),
@@ -614,7 +625,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     else:
         try:
             generated = generate(model, seed[None], args.frames, mode=args.mode,
-                                 fix_feet=args.fix_feet)[0]
+                                 fix_feet=args.fix_feet, **_sampling(args))[0]
         except ValueError as error:
             if args.fix_feet and "of memory is available" in str(error):
                 raise CLIError(f"{str(error).removeprefix('generate: ')}. --fix-feet needs the whole "
@@ -764,6 +775,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--min-shared", type=_fraction, default=None, metavar="FRACTION",
                    help="--joints shared refuses to keep fewer than this fraction of the largest "
                         "skeleton's joints (default 0.5; 0 keeps any shared set)")
+    p.add_argument("--labels", default=None, metavar="PRESET_OR_TABLE",
+                   help="label fields per take: a preset (bandai, bandai_2: from the file names) "
+                        "or a CSV/JSON table (file,FIELD,...); default the entry's data.labels. "
+                        "Recorded in the run; classifier_gru trains on them")
     p.add_argument("--verbose", type=int, default=1, choices=(0, 1, 2),
                    help="as Keras' fit: 0 silent, 1 progress bars (default; one line per stage "
                         "and epoch when the output is not a terminal), 2 one line per stage and epoch")
@@ -788,6 +803,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-frames", type=_whole_number(1), default=400,
                    help="frames generated per seed (paper: 400)")
     p.add_argument("--n-seeds", type=_whole_number(1), default=500, help="seed windows (paper: 500)")
+    p.add_argument("--classifier", default=None, metavar="RUN_OR_KERAS",
+                   help="a motion classifier (a classifier_gru run, its .keras file or a preset) "
+                        "adding acc_<field>, fid, diversity and multimodality_<field> (README, "
+                        "Metrics); the label asked of each seed's continuation is its file's")
     p.add_argument("--mode", default="auto", choices=("auto", "stateful", "window"))
     p.add_argument("--batch-size", type=_whole_number(1), default=32)
     p.add_argument("--allow-overlap", action="store_true",
@@ -818,6 +837,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="views of a .gif/.mp4, comma-separated: front, side, top (orthographic), "
                         "3d (perspective); default front,side,top")
     p.add_argument("--mode", default="auto", choices=("auto", "stateful", "window"))
+    p.add_argument("--sample", action="store_true",
+                   help="draw every frame from the model's stochastic output head (output_head: "
+                        "gaussian or mdn) instead of taking its mean")
+    p.add_argument("--temperature", type=float, default=None, metavar="T",
+                   help="with --sample: scales the spread (> 0; default 1.0)")
+    p.add_argument("--random-state", type=_whole_number(0), default=None, metavar="S",
+                   help="with --sample: an integer that makes the draws reproducible")
     p.add_argument("--fix-feet", action="store_true",
                    help="lock planted feet in the generated frames with two-bone leg IK (bone "
                         "lengths kept; contacts from the seed; see motionzoo.feet)")
