@@ -36,8 +36,8 @@ Example:
     >>> import motionzoo
     >>> model = motionzoo.build("lstm3_small", input_dim=93)
     >>> motionzoo.list_models("lstm3*")
-    ['lstm3', 'lstm3_fk', 'lstm3_long_small', 'lstm3_residual', 'lstm3_seq', 'lstm3_small',
-     'lstm3_small_bones']
+    ['lstm3', 'lstm3_fk', 'lstm3_long_small', 'lstm3_long_small_gauss', 'lstm3_residual',
+     'lstm3_seq', 'lstm3_small', 'lstm3_small_bones']
 """
 from __future__ import annotations
 
