@@ -289,7 +289,7 @@ class MotionSequence(keras.utils.PyDataset):
         empty without labels."""
         if not self._file_labels:
             return {}
-        sel = self._selection(i)
+        sel, _ = self._selection(i)
         fi = self._file_idx[sel]
         return {f: ids[fi] for f, ids in self._file_labels.items()}
 
@@ -303,6 +303,13 @@ class MotionSequence(keras.utils.PyDataset):
         return math.ceil(self.n_windows / self.batch_size)
 
     def __getitem__(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        sel, weight = self._selection(i)
+        X, y = self._batch(self._file_idx[sel], self._start[sel])
+        return (X, y) if weight is None else (X, y, weight)
+
+    def _selection(self, i: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """The window indices of batch ``i`` and, for a shard, their sample weights (None
+        otherwise): what :meth:`__getitem__` and :meth:`batch_labels` read."""
         n = len(self)
         if i < 0:
             i += n
@@ -310,22 +317,8 @@ class MotionSequence(keras.utils.PyDataset):
             raise IndexError(f"batch index {i} out of range for {n} batches")
         sel = self._order[i * self.batch_size:(i + 1) * self.batch_size]
         if self.shard_count == 1:
-            return self._batch(self._file_idx[sel], self._start[sel])
-        sel, weight = _shard_of(sel, self.shard_index, self.shard_count)
-        X, y = self._batch(self._file_idx[sel], self._start[sel])
-        return X, y, weight
-
-    def _selection(self, i: int) -> np.ndarray:
-        """The window indices of batch ``i``, as :meth:`__getitem__` picks them."""
-        n = len(self)
-        if i < 0:
-            i += n
-        if not 0 <= i < n:
-            raise IndexError(f"batch index {i} out of range for {n} batches")
-        sel = self._order[i * self.batch_size:(i + 1) * self.batch_size]
-        if self.shard_count > 1:
-            sel, _ = _shard_of(sel, self.shard_index, self.shard_count)
-        return sel
+            return sel, None
+        return _shard_of(sel, self.shard_index, self.shard_count)
 
     @property
     def local_batch_size(self) -> int:
