@@ -108,21 +108,25 @@ def make_variant(kind, layers, units, time, batch, features):
     return step
 
 
-def measure_matmul_peak(n=2048, reps=5, shape=None):
-    """Median float32 ``mm`` rate in GFLOP/s: n^3, or ``shape=(M, K, N)`` (the per-step one)."""
+def measure_matmul_peak(n=2048, reps=7, shape=None):
+    """Best float32 ``mm`` rate in GFLOP/s over ``reps`` timings after a warm-up of about half a
+    second: n^3, or ``shape=(M, K, N)`` (the per-step one). A peak is the best the machine did:
+    a median of a few cold timings read 97 GFLOP/s where the LSTM step itself ran at 133."""
     import torch
 
     M, K, N = shape or (n, n, n)
     a, b = torch.randn(M, K), torch.randn(K, N)
     inner = max(1, int(2e8 // (2 * M * K * N)))   # small shapes: many products per timing
-    torch.mm(a, b)
+    t_end = time.perf_counter() + 0.5
+    while time.perf_counter() < t_end:             # clocks and thread pools up to speed
+        torch.mm(a, b)
     times = []
     for _ in range(reps):
         t0 = time.perf_counter()
         for _ in range(inner):
             torch.mm(a, b)
         times.append((time.perf_counter() - t0) / inner)
-    return 2 * M * K * N / statistics.median(times) / 1e9
+    return 2 * M * K * N / min(times) / 1e9
 
 
 def print_machine():
