@@ -43,6 +43,17 @@ def bvh_dir() -> Path:
     return path
 
 
+#: The styles of the six labelled Bandai-Namco takes the classifier tests train on.
+WALK_BOW_STYLES = ("active", "angry", "childish")
+
+
+@pytest.fixture(scope="module")
+def walk_bow_files(bvh_dir) -> list[str]:
+    """Six real Bandai-Namco takes: walk and bow in three styles (two contents to tell apart)."""
+    folder = bvh_dir / "bandai_namco_dataset1"
+    return [str(folder / f"dataset-1_{c}_{s}_001.bvh") for c in ("walk", "bow") for s in WALK_BOW_STYLES]
+
+
 @pytest.fixture(scope="session")
 def bvh_files(bvh_dir: Path) -> list[Path]:
     """Every real BVH file, sorted."""

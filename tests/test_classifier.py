@@ -19,15 +19,12 @@ from motionzoo.models.classifier import (
     take_windows,
 )
 
-STYLES = ("active", "angry", "childish")
 DATA = dict(window=60, step=10, fps=30, representation="local", verbose=0)
 
 
 @pytest.fixture(scope="module")
-def files(bvh_dir):
-    """Six real Bandai-Namco takes: walk and bow in three styles."""
-    folder = bvh_dir / "bandai_namco_dataset1"
-    return [str(folder / f"dataset-1_{c}_{s}_001.bvh") for c in ("walk", "bow") for s in STYLES]
+def files(walk_bow_files):
+    return walk_bow_files
 
 
 @pytest.fixture(scope="module")

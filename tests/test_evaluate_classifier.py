@@ -17,16 +17,14 @@ from motionzoo.evaluation.recognition import RecognitionScorer, recognition_colu
 from motionzoo.models.classifier import classify, fit_classifier
 from motionzoo.runs import train_run
 
-STYLES = ("active", "angry", "childish")
 COLUMNS = ["acc_content", "acc_style", "fid", "diversity", "multimodality_content",
            "multimodality_style"]
 N_SEEDS, N_FRAMES = 12, 60
 
 
 @pytest.fixture(scope="module")
-def files(bvh_dir):
-    folder = bvh_dir / "bandai_namco_dataset1"
-    return [str(folder / f"dataset-1_{c}_{s}_001.bvh") for c in ("walk", "bow") for s in STYLES]
+def files(walk_bow_files):
+    return walk_bow_files
 
 
 @pytest.fixture(scope="module")
