@@ -2,7 +2,8 @@
 
 Trains the zoo's ``classifier_gru`` with the ``bandai`` labels (content, style) on the file split
 of ``benchmarks/quality.py`` (seed 0, 15 % of the takes held out, never seen in training; 10 % of
-the training takes validate, by file, to keep the epoch of the lowest val_loss) for a bounded
+the training takes validate, by file, to keep the epoch of the best mean validation accuracy
+over the label fields, or with ``--monitor loss`` of the lowest val_loss) for a bounded
 time, then prints, per label field, on the held-out test takes:
 
 - accuracy per test take (the probabilities averaged over its windows, as ``motionzoo.classify``
@@ -19,6 +20,8 @@ figures as OUT/classifier.json.
 
 Run (the default 5 minutes of training on 2 CPU cores, plus about a minute to read the data):
     python benchmarks/classifier.py --minutes 5 --out runs/classifier
+The shipped preset classifier_gru (docs/results.md): all training takes, 30 epochs, about 3 minutes:
+    python benchmarks/classifier.py --val-share 0 --epochs 30 --minutes 10 --out runs/classifier
 """
 from __future__ import annotations
 
@@ -36,7 +39,7 @@ import motionzoo  # noqa: F401  (torch backend, flush denormals)
 from motionzoo.data import MotionSequence
 from motionzoo.data.splits import file_split
 from motionzoo.models import model_config
-from motionzoo.models.classifier import fit_classifier
+from motionzoo.models.classifier import MeanValAccuracy, fit_classifier
 from motionzoo.recognition import diversity, frechet_distance, multimodality, recognition_accuracy
 
 ENTRY = "classifier_gru"
@@ -59,20 +62,25 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA / "bandai_namco_dataset1")
     ap.add_argument("--out", type=Path, default=Path("runs/classifier"))
     ap.add_argument("--minutes", type=float, default=5.0, help="training time")
+    ap.add_argument("--epochs", type=int, default=100_000,
+                    help="the most epochs (with --val-share 0: the epochs trained, the last kept)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--test-share", type=float, default=0.15, help="share of takes held out for test")
     ap.add_argument("--labels", default="bandai")
     ap.add_argument("--val-share", type=float, default=0.1,
                     help="share of the training takes held out to keep the best epoch (0: the last)")
-    ap.add_argument("--patience", type=int, default=30, help="epochs without a better val_loss")
+    ap.add_argument("--patience", type=int, default=30, help="epochs without a better monitored figure")
+    ap.add_argument("--monitor", choices=("accuracy", "loss"), default="accuracy",
+                    help="keep the epoch of the best mean val accuracy over the fields (default) or "
+                         "of the lowest val_loss (which rises from the first epoch on these takes)")
     ap.add_argument("overrides", nargs="*", metavar="KEY=VALUE",
                     help=f"overrides for {ENTRY} (e.g. units=64 learning_rate=0.003)")
     args = ap.parse_args()
     import yaml
 
     over = {k: yaml.safe_load(v) for k, v in (o.split("=", 1) for o in args.overrides)}
-    data = {**model_config(ENTRY)["data"], **{k: v for k, v in over.items()
-                                               if k in ("window", "step", "batch_size", "fps")}}
+    read = ("window", "step", "batch_size", "fps")   # how the data is read; the rest builds the model
+    data = {**model_config(ENTRY)["data"], **{k: v for k, v in over.items() if k in read}}
     print(f"[classifier] {platform.machine()} {platform.processor() or ''} python "
           f"{platform.python_version()}; {ENTRY} {over or ''}", flush=True)
 
@@ -97,15 +105,17 @@ def main() -> None:
           f"validation windows, {test.n_windows} test windows from "
           f"{len(test.files)} takes; training for up to {args.minutes:g} min", flush=True)
 
-    keep = [keras.callbacks.EarlyStopping("val_loss", patience=args.patience,
-                                          restore_best_weights=True)] if val is not None else []
-    clf = fit_classifier(train, val, epochs=100_000, minutes=args.minutes, seed=args.seed, verbose=2,
-                         callbacks=keep, **{k: v for k, v in over.items() if k not in data})
+    monitor, mode = ("val_mean_accuracy", "max") if args.monitor == "accuracy" else ("val_loss", "min")
+    keep = [MeanValAccuracy(), keras.callbacks.EarlyStopping(
+        monitor, mode=mode, patience=args.patience, restore_best_weights=True)] if val is not None else []
+    clf = fit_classifier(train, val, epochs=args.epochs, minutes=args.minutes, seed=args.seed, verbose=2,
+                         callbacks=keep, **{k: v for k, v in over.items() if k not in read})
     args.out.mkdir(parents=True, exist_ok=True)
     clf.save(args.out / f"{ENTRY}.keras")
     history = clf.history.history
     epochs = len(history["loss"])
-    best = int(np.argmin(history["val_loss"])) if val is not None else epochs - 1
+    pick = np.argmax if mode == "max" else np.argmin
+    best = int(pick(history[monitor])) if val is not None else epochs - 1
 
     X = _windows(test)
     probs = clf.probabilities(X)
@@ -118,9 +128,10 @@ def main() -> None:
     results: dict = {"train_takes": len(train_files), "val_takes": len(val_files),
                      "test_takes": len(test.files), "test_windows": int(test.n_windows),
                      "epochs": epochs, "kept_epoch": best + 1,
+                     "monitor": monitor if val is not None else None,
                      "minutes": args.minutes, "seed": args.seed, "fields": {}}
 
-    kept = " (the lowest val_loss)" if val is not None else ""
+    kept = (f" (the {'best' if mode == 'max' else 'lowest'} {monitor})") if val is not None else ""
     print(f"\n{epochs} epochs, epoch {best + 1} kept{kept}; held-out test takes: {len(test.files)} "
           f"({test.n_windows} windows of {data['window']} frames at {data['fps']} fps)\n")
     print("| field | take accuracy | window accuracy | chance (uniform) | chance (majority) | "

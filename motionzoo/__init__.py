@@ -46,7 +46,7 @@ _EXPORTS = {
     "get_config": "motionzoo.models",   # deprecated alias of model_config
     "register_model": "motionzoo.models",
     "generate": "motionzoo.synthesis",
-    "classify": "motionzoo.models.classifier",
+    "classify": "motionzoo.presets",   # models.classifier.classify, also given a preset's name
     "load": "motionzoo.presets",
     "list_presets": "motionzoo.presets",
     "Conventions": "motionzoo.conventions",

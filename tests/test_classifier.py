@@ -155,4 +155,40 @@ def test_clear_errors(clf, train, files, bvh_dir):
 
 
 def test_motionzoo_classify_is_the_public_call():
-    assert motionzoo.classify is classify and "classify" in motionzoo.__all__
+    # the preset layer's classify: the library's, also given a preset name or a path
+    from motionzoo.presets import classify as public
+
+    assert motionzoo.classify is public and "classify" in motionzoo.__all__
+    with pytest.raises(TypeError, match="motionzoo.classify loads it"):
+        classify("classifier_gru", "take.bvh")
+
+
+def test_label_mirror_mirrors_half_the_windows_and_swaps_walk_left_and_right(bvh_dir):
+    folder = bvh_dir / "bandai_namco_dataset1"
+    pair = [str(folder / f"dataset-1_{c}_active_001.bvh") for c in ("walk-left", "walk-right")]
+    seq = MotionSequence(pair, labels="bandai", shuffle=False, batch_size=64, **{**DATA, "step": 2})
+    X, ids = seq[0][0], seq.batch_labels(0)
+    Xm, idm = LabelledWindows(seq, mirror=True, seed=0)[0]
+    flipped = ~np.all(Xm == X, axis=(1, 2))
+    assert len(X) >= 20 and 0.25 < flipped.mean() < 0.75, (len(X), flipped.mean())
+    norm, rep = seq.normalizer, seq.representation_
+    raw = X[flipped] * norm.scale_ + norm.mean_
+    np.testing.assert_allclose(Xm[flipped], (rep.mirror_features(raw) - norm.mean_) / norm.scale_,
+                               atol=1e-4)
+    swap = seq.labels.mirror_ids("content")
+    np.testing.assert_array_equal(idm["content"], np.where(flipped, swap[ids["content"]], ids["content"]))
+    names = seq.labels.decode("content", idm["content"][flipped])
+    was = seq.labels.decode("content", ids["content"][flipped])
+    assert all({a, b} == {"walk-left", "walk-right"} and a != b for a, b in zip(names, was))
+    np.testing.assert_array_equal(idm["style"], ids["style"])   # styles do not swap
+    # the model trains on it when its entry says so (data.label_mirror), and records noise
+    clf = fit_classifier(seq, epochs=1, seed=0, units=8, layers=1, label_mirror=True, input_noise=0.1)
+    assert clf.zoo_config["data"]["label_mirror"] is True and clf.get_config()["input_noise"] == 0.1
+    x = X[:4]
+    np.testing.assert_array_equal(clf.probabilities(x)["content"], clf.probabilities(x)["content"])
+    with pytest.raises(ValueError, match=r"augment=\['mirror'\]\) without swapping their labels"):
+        LabelledWindows(MotionSequence(pair, labels="bandai", augment=["mirror"], **DATA))
+    glob = MotionSequence(pair, labels="bandai", window=60, step=10, fps=30, verbose=0)
+    with pytest.raises(ValueError, match=r"needs windows in the 'local' representation; the "
+                                         r"dataset's is 'global'"):
+        LabelledWindows(glob, mirror=True)

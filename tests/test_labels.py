@@ -322,3 +322,53 @@ def test_split_by_file_labels_follow_each_parts_files():
     # a MotionSequence given to split passes its labels on
     again = split(train, val=0.2, test=0, by="file", seed=2)[0]
     assert again.labels is train.labels
+
+
+# ------------------------------------------------------------------ mirror
+def test_bandai_mirror_swaps_walk_left_and_right_and_nothing_else():
+    labels = TakeLabels.from_preset("bandai")
+    m = labels.mirror_ids("content")
+    vocab = labels.vocabularies["content"]
+    left, right = vocab.index("walk-left"), vocab.index("walk-right")
+    expected = np.arange(16)
+    expected[[left, right]] = [right, left]
+    np.testing.assert_array_equal(m, expected)
+    assert m.dtype == np.int64 and (m[m] == np.arange(16)).all()   # an involution
+    np.testing.assert_array_equal(labels.mirror_ids("style"), np.arange(15))
+    assert labels.mirror == {"content": {"walk-left": "walk-right", "walk-right": "walk-left"}}
+    two = TakeLabels.from_preset("bandai_2")
+    assert two.decode("content", two.mirror_ids("content")[two.encode("content", [
+        "wave-left-hand", "walk-turn-right", "raise-up-left-hand", "run"])]) == [
+        "wave-right-hand", "walk-turn-left", "raise-up-right-hand", "run"]
+
+
+def test_mirror_round_trips_through_the_config_and_a_config_without_it_reads_as_before():
+    labels = TakeLabels(r"(?P<gait>[a-z-]+)_", vocabularies={"gait": ["hop-left", "hop-right", "run"]},
+                        mirror={"gait": {"hop-right": "hop-left"}})
+    cfg = json.loads(json.dumps(labels.get_config()))
+    assert cfg["mirror"] == {"gait": {"hop-left": "hop-right", "hop-right": "hop-left"}}
+    back = TakeLabels.from_config(cfg)
+    assert back.mirror_ids("gait").tolist() == [1, 0, 2] and back.get_config() == cfg
+    # no mirror: no key (configs recorded before mirrors existed compare equal)
+    plain = TakeLabels(r"(?P<gait>[a-z-]+)_", vocabularies={"gait": ["run"]})
+    assert "mirror" not in plain.get_config() and plain.mirror_ids("gait").tolist() == [0]
+    # a preset's config alone keeps the preset's mirror; an explicit empty one removes it
+    assert TakeLabels.from_config({"preset": "bandai"}).mirror == labels_mirror_bandai()
+    assert TakeLabels.from_config({"preset": "bandai", "mirror": {}}).mirror == {}
+
+
+def labels_mirror_bandai():
+    return {"content": {"walk-left": "walk-right", "walk-right": "walk-left"}}
+
+
+def test_mirror_errors_name_the_labels():
+    with pytest.raises(LabelError, match=r"maps 'a' to both 'b' and 'c'"):
+        TakeLabels(r"(?P<g>[a-z])_", mirror={"g": {"a": "b", "c": "a"}})
+    with pytest.raises(LabelError, match=r"mirror must be a mapping"):
+        TakeLabels(r"(?P<g>[a-z])_", mirror=["a", "b"])
+    labels = TakeLabels(r"(?P<g>[a-z]+)_", vocabularies={"g": ["left", "run"]},
+                        mirror={"g": {"left": "right"}})
+    with pytest.raises(LabelError, match=r"'right' is not a g label; the known g labels: left, run"):
+        labels.mirror_ids("g")
+    with pytest.raises(LabelError, match=r"unknown label field 'h'"):
+        labels.mirror_ids("h")

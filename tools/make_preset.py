@@ -9,15 +9,24 @@ Example (about a minute on 2 CPU cores):
     python tools/make_preset.py /tmp/qC/lstm3_long_small lstm3_long_small \
         --data ../shared/data/bvh/bandai_namco_dataset1 \
         --regression dataset-1_walk_feminine_001.bvh dataset-1_run_proud_001.bvh
+
+A motion classifier (a classifier_gru ``.keras`` file, e.g. benchmarks/classifier.py's, or run
+directory) makes a classifier preset instead (make_classifier_preset: the card holds the
+held-out accuracy per label field and each held-out take's predictions):
+    python tools/make_preset.py runs/classifier/classifier_gru.keras classifier_gru \
+        --regression dataset-1_walk_feminine_001.bvh dataset-1_run_proud_001.bvh \
+        --command "python benchmarks/classifier.py --minutes 5 --out runs/classifier"
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from pathlib import Path
 
 import motionzoo  # noqa: F401  (torch backend)
-from motionzoo.presets._make import file_split, make_preset
+from motionzoo.models.classifier import MotionClassifier
+from motionzoo.presets._make import file_split, make_classifier_preset, make_preset
 from motionzoo.runs import load_run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -26,7 +35,7 @@ DEFAULT_BVH = Path(os.environ.get("MOTIONZOO_BVH_DIR", REPO.parent / "shared" / 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("run", type=Path, help="completed run directory")
+    ap.add_argument("run", type=Path, help="completed run directory (or a classifier's .keras file)")
     ap.add_argument("name", help="preset name")
     ap.add_argument("--data", type=Path, default=DEFAULT_BVH / "bandai_namco_dataset1",
                     help="the BVH directory the run's takes come from")
@@ -41,8 +50,12 @@ def main() -> None:
     ap.add_argument("--out-root", type=Path, default=REPO / "motionzoo" / "presets")
     args = ap.parse_args()
 
-    run = load_run(args.run)
     train, test = file_split(args.data, args.test_share, args.split_seed)
+    model = motionzoo.load(args.run)
+    if isinstance(model, MotionClassifier):
+        classifier_preset(args, model, train, test)
+        return
+    run = load_run(args.run)
     trained_on = set(run.training.get("source") or [])
     if trained_on and trained_on & set(test):
         raise SystemExit(f"{args.run} was trained on {len(trained_on & set(test))} of the test takes")
@@ -67,6 +80,30 @@ def main() -> None:
         split=(f"by take: file_split(seed={args.split_seed}, test_share={args.test_share}) of "
                f"benchmarks/quality.py over the sorted file names"),
         n_seeds=args.n_seeds, n_frames=args.frames)
+    print((directory / "PRESET.md").read_text())
+    for f in sorted(directory.iterdir()):
+        print(f"{f.name}: {f.stat().st_size:,} bytes")
+
+
+def classifier_preset(args: argparse.Namespace, model: MotionClassifier, train: list, test: list) -> None:
+    """The classifier branch: its training record is benchmarks/classifier.py's classifier.json."""
+    if args.command is None:
+        raise SystemExit("a classifier preset needs --command (how the classifier was trained)")
+    record_path = args.run.parent / "classifier.json" if args.run.is_file() else args.run / "classifier.json"
+    record = json.loads(record_path.read_text()) if record_path.is_file() else {}
+    training = {k: record[k] for k in ("train_takes", "val_takes", "epochs", "kept_epoch", "minutes",
+                                       "monitor") if k in record}
+    val = (f"{record['val_takes']} of them, by take, validate: the epoch kept"
+           if record.get("val_takes") else "all of them trained on, no validation: a fixed number "
+           "of epochs, the last kept")
+    directory = make_classifier_preset(
+        model, args.name, out_root=args.out_root, test_files=test, train_files=train,
+        regression_files=args.regression, command=args.command, training=training,
+        data=(f"Bandai-Namco-Research-Motiondataset dataset 1 ({len(train) + len(test)} takes, 30 fps, "
+              f"22 joints, cm), labels preset 'bandai' (content, style from the file names); "
+              f"{len(train)} takes for training ({val}), {len(test)} held out"),
+        split=(f"by take: file_split(seed={args.split_seed}, test_share={args.test_share}) of "
+               f"benchmarks/quality.py over the sorted file names"))
     print((directory / "PRESET.md").read_text())
     for f in sorted(directory.iterdir()):
         print(f"{f.name}: {f.stat().st_size:,} bytes")

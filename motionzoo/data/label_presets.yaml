@@ -3,7 +3,8 @@
 # A preset is a regular expression searched in each file's name (not its folder): its named groups
 # are the label fields. Each field's vocabulary is fixed here, sorted, so that a label's id does not
 # depend on which files a dataset reads (a split by file can leave a one-take content out of
-# training, and a model trained on one part must read the other with the same ids).
+# training, and a model trained on one part must read the other with the same ids). ``mirror``
+# names the labels a left/right mirror of a take swaps (one direction; it holds both ways).
 
 presets:
   bandai:
@@ -17,6 +18,8 @@ presets:
                 walk, walk-back, walk-left, walk-right]
       style: [active, angry, childish, chimpira, feminine, giant, happy, masculinity, musical,
               normal, not-confident, old, proud, sad, tired]
+    mirror:   # a left/right mirror swaps these labels (TakeLabels.mirror_ids)
+      content: {walk-left: walk-right}
 
   bandai_2:
     description: >-
@@ -27,3 +30,6 @@ presets:
       content: [raise-up-both-hands, raise-up-left-hand, raise-up-right-hand, run, walk,
                 walk-turn-left, walk-turn-right, wave-both-hands, wave-left-hand, wave-right-hand]
       style: [active, elderly, exhausted, feminine, masculine, normal, youthful]
+    mirror:
+      content: {raise-up-left-hand: raise-up-right-hand, walk-turn-left: walk-turn-right,
+                wave-left-hand: wave-right-hand}

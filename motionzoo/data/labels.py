@@ -18,6 +18,12 @@ them (a pattern from the files it is given, a table from all its rows), as a
 (:meth:`TakeLabels.get_config`) holds the vocabularies, so a model's conventions can encode and
 decode labels without the files or the table.
 
+A left/right mirror of a take (data augmentation, a mirrored generation) can change its label:
+mirrored, a walk-left is a walk-right. ``mirror={field: {label: label}}`` says which labels swap
+(given one way, it holds both ways); :meth:`TakeLabels.mirror_ids` gives the id map. The
+``bandai`` preset swaps content walk-left and walk-right; ``bandai_2`` its left and right
+contents.
+
 Example:
     >>> labels = TakeLabels.from_preset("bandai")
     >>> labels.fields
@@ -46,7 +52,7 @@ import numpy as np
 
 #: the built-in presets' data (package data)
 PRESETS_FILE = Path(__file__).with_name("label_presets.yaml")
-_CONFIG_KEYS = ("preset", "pattern", "table", "vocabularies")
+_CONFIG_KEYS = ("preset", "pattern", "table", "vocabularies", "mirror")
 
 
 class LabelError(ValueError):
@@ -210,10 +216,14 @@ class TakeLabels:
             by :meth:`fit`.
         preset: the preset's name, when it is one (see :meth:`from_preset`); for messages and
             the configuration.
+        mirror: ``{field: {label: label}}``, the labels a left/right mirror swaps (e.g.
+            ``{"content": {"walk-left": "walk-right"}}``; one direction is enough). Labels not
+            named keep their label when mirrored.
 
     Raises:
         LabelError: neither or both sources, a pattern that does not compile or has no named
-            group, or vocabularies whose fields differ from the source's.
+            group, vocabularies whose fields differ from the source's, or a mirror that is not
+            a one-to-one swap.
 
     Example:
         >>> labels = TakeLabels(r"(?P<subject>[0-9]+)_[0-9]+\\.bvh$").fit(["01_01.bvh", "07_02.bvh"])
@@ -223,7 +233,8 @@ class TakeLabels:
 
     def __init__(self, pattern: str | None = None, *, table: Any = None,
                  vocabularies: Mapping[str, Sequence[str]] | None = None,
-                 preset: str | None = None) -> None:
+                 preset: str | None = None,
+                 mirror: Mapping[str, Mapping[str, str]] | None = None) -> None:
         if (pattern is None) == (table is None):
             raise LabelError("TakeLabels: give either pattern= (a regular expression over file "
                              "names) or table= (a CSV/JSON file or a mapping), not "
@@ -258,6 +269,7 @@ class TakeLabels:
         self._index: dict[str, dict[str, int]] = {}
         if vocabularies is not None:
             self._set_vocabularies(vocabularies, check_fields=self._fields is not None)
+        self._mirror = _check_mirror(mirror, self.source)
 
     # ------------------------------------------------------------ construction
     @classmethod
@@ -276,15 +288,19 @@ class TakeLabels:
             raise LabelError(f"unknown labels preset {name!r}.{_hint(str(name), list(presets))} "
                              f"Known presets: {', '.join(sorted(presets))}")
         entry = presets[name]
-        return cls(entry["pattern"], vocabularies=entry.get("vocabularies"), preset=name)
+        return cls(entry["pattern"], vocabularies=entry.get("vocabularies"), preset=name,
+                   mirror=entry.get("mirror"))
 
     def get_config(self) -> dict[str, Any]:
-        """What rebuilds these labels (JSON-serialisable): the source and the vocabularies.
+        """What rebuilds these labels (JSON-serialisable): the source and the vocabularies, and
+        ``mirror`` (both directions) when labels swap under a mirror.
 
         Example:
             >>> cfg = TakeLabels.from_preset("bandai").get_config()
             >>> sorted(cfg), TakeLabels.from_config(cfg).get_config() == cfg
-            (['pattern', 'preset', 'table', 'vocabularies'], True)
+            (['mirror', 'pattern', 'preset', 'table', 'vocabularies'], True)
+            >>> cfg["mirror"]
+            {'content': {'walk-left': 'walk-right', 'walk-right': 'walk-left'}}
         """
         if self._table_path is not None:
             table: Any = str(self._table_path)
@@ -292,13 +308,18 @@ class TakeLabels:
             table = {k: dict(v) for k, v in self._table.items()}
         else:
             table = None
-        return {"preset": self.preset, "pattern": None if self._regex is None else self._regex.pattern,
-                "table": table,
-                "vocabularies": None if self._vocab is None else {f: list(v) for f, v in self._vocab.items()}}
+        vocab = None if self._vocab is None else {f: list(v) for f, v in self._vocab.items()}
+        config = {"preset": self.preset,
+                  "pattern": None if self._regex is None else self._regex.pattern, "table": table,
+                  "vocabularies": vocab}
+        if self._mirror:   # absent when nothing swaps: configs recorded before it read the same
+            config["mirror"] = {f: dict(m) for f, m in self._mirror.items()}
+        return config
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any]) -> "TakeLabels":
-        """The labels :meth:`get_config` describes; ``{"preset": NAME}`` alone is the preset.
+        """The labels :meth:`get_config` describes; ``{"preset": NAME}`` alone is the preset
+        (with the preset's mirror unless the config gives ``mirror``).
 
         Raises:
             LabelError: unknown keys, or a config that names no source.
@@ -314,9 +335,12 @@ class TakeLabels:
             made = cls.from_preset(config["preset"])
             if config.get("vocabularies") is not None:
                 made._set_vocabularies(config["vocabularies"])
+            if "mirror" in config:
+                made._mirror = _check_mirror(config["mirror"], made.source)
             return made
         return cls(config.get("pattern"), table=config.get("table"),
-                   vocabularies=config.get("vocabularies"), preset=config.get("preset"))
+                   vocabularies=config.get("vocabularies"), preset=config.get("preset"),
+                   mirror=config.get("mirror"))
 
     # ------------------------------------------------------------ properties
     @property
@@ -534,12 +558,71 @@ class TakeLabels:
         out = [vocab[int(i)] for i in arr.reshape(-1)]
         return out[0] if scalar else out
 
+    # ------------------------------------------------------------ mirror
+    @property
+    def mirror(self) -> dict[str, dict[str, str]]:
+        """``{field: {label: mirrored label}}``, both directions; fields that swap nothing are
+        absent (a copy)."""
+        return {f: dict(m) for f, m in self._mirror.items()}
+
+    def mirror_ids(self, field: str) -> np.ndarray:
+        """The label id a left/right mirror gives each id of ``field``: ``(n_labels,)`` int64,
+        ``out[i]`` the id of label ``i`` mirrored (``i`` itself for labels that do not swap).
+        Index it with ids: ``labels.mirror_ids("content")[ids]``.
+
+        Raises:
+            LabelError: an unknown field, or a mirror label outside the field's vocabulary.
+
+        Example:
+            >>> labels = TakeLabels.from_preset("bandai")
+            >>> m = labels.mirror_ids("content")
+            >>> labels.decode("content", m[labels.encode("content", ["walk-left", "run"])])
+            ['walk-right', 'run']
+            >>> bool((labels.mirror_ids("style") == np.arange(15)).all())
+            True
+        """
+        index = self._field(field)
+        out = np.arange(len(index), dtype=np.int64)
+        for label, other in self._mirror.get(field, {}).items():
+            missing = [x for x in (label, other) if x not in index]
+            if missing:
+                raise LabelError(f"{self.source}: mirror of {field!r} swaps {label!r} and {other!r}, "
+                                 f"but {missing[0]!r} is not a {field} label; the known {field} "
+                                 f"labels: {', '.join(self._vocab[field])}")   # type: ignore[index]
+            out[index[label]] = index[other]
+        return out
+
     def __repr__(self) -> str:
         what = f"preset={self.preset!r}" if self.preset else (
             f"pattern={self.pattern!r}" if self._regex is not None else
             f"table={str(self._table_path) if self._table_path is not None else '<inline>'}")
         sizes = ", ".join(f"{f}: {n}" for f, n in self.n_labels.items()) if self.fitted else "not fitted"
         return f"TakeLabels({what}; {sizes})"
+
+
+def _check_mirror(mirror: Any, where: str) -> dict[str, dict[str, str]]:
+    """``{field: {label: label}}`` completed both ways and checked one-to-one (None: {})."""
+    if mirror is None:
+        return {}
+    if not isinstance(mirror, Mapping):
+        raise LabelError(f"{where}: mirror must be a mapping {{field: {{label: label}}}}, found "
+                         f"{type(mirror).__name__}")
+    out: dict[str, dict[str, str]] = {}
+    for field, pairs in mirror.items():
+        if not isinstance(pairs, Mapping):
+            raise LabelError(f"{where}: mirror of {field!r}: expected a mapping {{label: label}}, "
+                             f"found {pairs!r}")
+        swap: dict[str, str] = {}
+        for a, b in pairs.items():
+            a, b = (_label_value(v, f"{where}: mirror", str(field)) for v in (a, b))
+            for x, y in ((a, b), (b, a)):
+                if swap.get(x, y) != y:
+                    raise LabelError(f"{where}: mirror of {field!r} maps {x!r} to both "
+                                     f"{swap[x]!r} and {y!r}; a mirror swaps pairs of labels")
+                swap[x] = y
+        if any(a != b for a, b in swap.items()):
+            out[str(field)] = dict(sorted((a, b) for a, b in swap.items() if a != b))
+    return out
 
 
 def resolve_labels(spec: Any) -> TakeLabels | None:

@@ -34,8 +34,8 @@ from motionzoo.data.labels import LabelError, TakeLabels, resolve_labels
 from motionzoo.models.layers.recurrent import MotionGRU
 from motionzoo.models.registry import ConfigError, build, register_builder, resolve_config
 
-__all__ = ["CLASSIFIER_BUILDERS", "LabelledWindows", "MotionClassifier", "classifier_gru", "classify",
-           "fit_classifier", "take_windows"]
+__all__ = ["CLASSIFIER_BUILDERS", "LabelledWindows", "MeanValAccuracy", "MotionClassifier",
+           "classifier_gru", "classify", "fit_classifier", "take_windows"]
 
 #: builders whose entries are classifiers: a run trains them on labelled windows (no next-frame
 #: callbacks), see :func:`motionzoo.runs.plan.model_kind`
@@ -79,6 +79,8 @@ class MotionClassifier(keras.Model):
         feature_activation: its activation (Action2Motion: tanh).
         recurrent_activation: the GRU gate activation.
         dropout: dropout on the features while training (0: none).
+        input_noise: standard deviation of Gaussian noise added to the (normalised) input
+            windows while training (0: none); a regulariser for few takes.
         window: frames per window (recorded; ``classify`` reads the conventions' window).
         zoo_config: the resolved zoo config it was built from (kept on save).
         conventions: a :class:`motionzoo.conventions.Conventions` or its ``get_config()``.
@@ -96,7 +98,7 @@ class MotionClassifier(keras.Model):
     def __init__(self, input_dim: int, labels: Any, *, units: int = 128, layers: int = 2,
                  feature_units: int = 30, feature_activation: str = "tanh",
                  recurrent_activation: str = "sigmoid", dropout: float = 0.0,
-                 window: int | None = None, zoo_config: dict | None = None,
+                 input_noise: float = 0.0, window: int | None = None, zoo_config: dict | None = None,
                  conventions: Any = None, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.labels = _fitted_labels(labels, "MotionClassifier")
@@ -106,6 +108,10 @@ class MotionClassifier(keras.Model):
         self.feature_activation = str(feature_activation)
         self.recurrent_activation = str(recurrent_activation)
         self.dropout = float(dropout)
+        self.input_noise = float(input_noise)
+        if not (self.input_noise >= 0 and np.isfinite(self.input_noise)):
+            raise ValueError(f"MotionClassifier: input_noise must be a finite standard deviation "
+                             f">= 0; found {input_noise!r}")
         self.window = None if window is None else int(window)
         self.zoo_config = zoo_config
         if self.n_layers < 1 or self.units < 1 or self.feature_units < 1:
@@ -118,6 +124,8 @@ class MotionClassifier(keras.Model):
         self.feature_layer = keras.layers.Dense(self.feature_units, activation=self.feature_activation,
                                                 name="features")
         self.dropout_layer = keras.layers.Dropout(self.dropout) if self.dropout > 0 else None
+        self.noise_layer = (keras.layers.GaussianNoise(self.input_noise, name="input_noise")
+                            if self.input_noise > 0 else None)
         # one head per field, in the labels' field order (a list: Keras tracks it)
         self.head_layers = [keras.layers.Dense(n, activation="softmax", name=f"{field}")
                             for field, n in self.labels.n_labels.items()]
@@ -170,6 +178,8 @@ class MotionClassifier(keras.Model):
         return self.feature_layer(h)
 
     def call(self, x: Any, training: bool = False) -> dict[str, Any]:
+        if self.noise_layer is not None:   # active only while training: no weights, no effect on inference
+            x = self.noise_layer(x, training=training)
         f = self._features(x, training=training)
         if self.dropout_layer is not None:
             f = self.dropout_layer(f, training=training)
@@ -222,13 +232,16 @@ class MotionClassifier(keras.Model):
             **kwargs: Any) -> Any:
         """Keras' fit; a labelled :class:`~motionzoo.data.MotionSequence` is read as
         (windows, {field: label ids}) batches (:class:`LabelledWindows`), and its conventions
-        are attached, as ``MotionModel.fit`` does."""
+        are attached, as ``MotionModel.fit`` does. The zoo config's ``data.label_mirror: true``
+        mirrors half the training windows with their labels (not the validation windows)."""
         from motionzoo.conventions import Conventions
         from motionzoo.data import MotionSequence
 
         if isinstance(x, MotionSequence):
             self.conventions = Conventions.from_dataset(x, self.zoo_config)
-            x = LabelledWindows(x, self)
+            data = (self.zoo_config or {}).get("data") or {}
+            x = LabelledWindows(x, self, mirror=bool(data.get("label_mirror", False)),
+                                seed=getattr(x, "seed", None))
         if isinstance(validation_data, MotionSequence):
             validation_data = LabelledWindows(validation_data, self)
         return super().fit(x, y, *args, validation_data=validation_data, **kwargs)
@@ -240,7 +253,7 @@ class MotionClassifier(keras.Model):
                       layers=self.n_layers, feature_units=self.feature_units,
                       feature_activation=self.feature_activation,
                       recurrent_activation=self.recurrent_activation, dropout=self.dropout,
-                      window=self.window, zoo_config=self.zoo_config,
+                      input_noise=self.input_noise, window=self.window, zoo_config=self.zoo_config,
                       conventions=None if self.conventions is None else self.conventions.get_config())
         return config
 
@@ -253,14 +266,23 @@ class LabelledWindows(keras.utils.PyDataset):
     """A labelled MotionSequence as a classifier trains on it: ``(X, {field: (B,) label ids})``.
 
     Batches are the sequence's own (its shuffle, normalisation, window), and the ids are
-    :meth:`~motionzoo.data.MotionSequence.batch_labels`, row for row.
+    :meth:`~motionzoo.data.MotionSequence.batch_labels`, row for row. With ``mirror=True``, half
+    the windows of each batch (drawn anew each time) are mirrored left/right and their ids
+    swapped as the labels' mirror says (:meth:`~motionzoo.data.labels.TakeLabels.mirror_ids`:
+    a mirrored walk-left is a walk-right), which the sequence's own ``augment=["mirror"]``
+    cannot do (it does not know the labels).
 
     Args:
         sequence: a MotionSequence made with ``labels=``.
         classifier: optional; its vocabularies must be the sequence's (same ids).
+        mirror: mirror half the windows with their labels (needs the ``local``
+            representation; training data only).
+        seed: the mirror's random stream (None: not reproducible).
 
     Raises:
         LabelError: the sequence has no labels, or other vocabularies than the classifier's.
+        ValueError: ``mirror=True`` on a sequence that is not in the ``local`` representation,
+            or that mirrors itself (``augment=["mirror"]``, labels unswapped).
 
     Example:
         >>> X, ids = LabelledWindows(train)[0]                                  # doctest: +SKIP
@@ -268,7 +290,8 @@ class LabelledWindows(keras.utils.PyDataset):
         (['content', 'style'], (64,))
     """
 
-    def __init__(self, sequence: Any, classifier: MotionClassifier | None = None, **kwargs: Any) -> None:
+    def __init__(self, sequence: Any, classifier: MotionClassifier | None = None, *,
+                 mirror: bool = False, seed: int | None = None, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         if getattr(sequence, "labels", None) is None:
             raise LabelError(f"the dataset {sequence!r} has no labels; a classifier trains on "
@@ -280,6 +303,24 @@ class LabelledWindows(keras.utils.PyDataset):
                              f"classifier's {_sizes(want)}; read the dataset with the classifier's "
                              f"labels: MotionSequence(..., labels=classifier.labels)")
         self.sequence = sequence
+        self.mirror = bool(mirror)
+        if "mirror" in (getattr(sequence, "augment", None) or ()):
+            raise ValueError("LabelledWindows: the dataset mirrors its windows itself "
+                             "(augment=['mirror']) without swapping their labels (a mirrored "
+                             "walk-left stays labelled walk-left); read it without augment and "
+                             "mirror here (mirror=True; the zoo entry's data.label_mirror)")
+        if self.mirror:
+            rep = getattr(sequence, "representation_", None)
+            if rep is None:
+                raise ValueError(f"LabelledWindows: mirror=True needs windows in the 'local' "
+                                 f"representation; the dataset's is "
+                                 f"{getattr(sequence, 'representation', None)!r}")
+            norm = sequence.normalizer
+            self._rep = rep
+            self._mean = None if norm is None else norm.mean_.astype(np.float32)
+            self._scale = None if norm is None else norm.scale_.astype(np.float32)
+            self._swap = {f: sequence.labels.mirror_ids(f) for f in sequence.labels.fields}
+            self._rng = np.random.default_rng(seed)
 
     def __len__(self) -> int:
         return len(self.sequence)
@@ -287,9 +328,29 @@ class LabelledWindows(keras.utils.PyDataset):
     def __getitem__(self, i: int) -> tuple:
         batch = self.sequence[i]
         ids = self.sequence.batch_labels(i)
+        X = batch[0]
+        if self.mirror:
+            X, ids = self._mirrored(X, ids)
         if len(batch) == 3:   # a data-parallel shard: its sample weights too
-            return batch[0], ids, batch[2]
-        return batch[0], ids
+            return X, ids, batch[2]
+        return X, ids
+
+    def _mirrored(self, X: np.ndarray, ids: dict[str, np.ndarray]) -> tuple:
+        """Half the windows mirrored (in data units: the normalisation is not symmetric), their
+        ids swapped; whole-batch array operations."""
+        flip = self._rng.random(len(X)) < 0.5
+        if not flip.any():
+            return X, ids
+        X = np.array(X, dtype=np.float32, copy=True)
+        part = X[flip]
+        if self._mean is not None:
+            part = part * self._scale + self._mean
+        part = self._rep.mirror_features(part)
+        if self._mean is not None:
+            part = (part - self._mean) / self._scale
+        X[flip] = part
+        ids = {f: np.where(flip, self._swap[f][v], v) for f, v in ids.items()}
+        return X, ids
 
     def on_epoch_end(self) -> None:
         self.sequence.on_epoch_end()
@@ -297,6 +358,30 @@ class LabelledWindows(keras.utils.PyDataset):
 
 def _sizes(vocab: Mapping[str, list]) -> str:
     return "{" + ", ".join(f"{f}: {len(v)} labels" for f, v in vocab.items()) + "}"
+
+
+class MeanValAccuracy(keras.callbacks.Callback):
+    """Adds ``val_mean_accuracy``, the mean of the fields' ``val_<field>_accuracy``, to each
+    epoch's logs, for EarlyStopping / ModelCheckpoint to keep the best epoch by (place it
+    before them in ``callbacks``).
+
+    Why not ``val_loss``: on few takes the cross-entropy of held-out takes rises from the first
+    epoch (confident mistakes on unseen takes) while their accuracy still improves for many
+    epochs (measured on Bandai-Namco dataset 1: docs/results.md, the classifier).
+
+    Example:
+        >>> keep = [MeanValAccuracy(), keras.callbacks.EarlyStopping(
+        ...     "val_mean_accuracy", mode="max", patience=20, restore_best_weights=True)]
+        >>> clf = fit_classifier(train, val, epochs=200, callbacks=keep)        # doctest: +SKIP
+    """
+
+    def on_epoch_end(self, epoch: int, logs: Any = None) -> None:
+        if logs is None:
+            return
+        accs = [v for k, v in logs.items() if k.startswith("val_") and k.endswith("_accuracy")
+                and k != "val_mean_accuracy"]
+        if accs:
+            logs["val_mean_accuracy"] = float(np.mean(accs))
 
 
 class _TimeBudget(keras.callbacks.Callback):
@@ -320,7 +405,8 @@ class _TimeBudget(keras.callbacks.Callback):
 def classifier_gru(cfg: Mapping, *, input_dim: int, window: int | None = None,
                    **_: Any) -> MotionClassifier:
     """A :class:`MotionClassifier` as the config describes: ``architecture`` gives layers,
-    units, feature_units, feature_activation, recurrent_activation and dropout; ``data.labels``
+    units, feature_units, feature_activation, recurrent_activation, dropout and optionally
+    input_noise (default 0); ``data.labels``
     the label fields and vocabularies (a preset's name such as ``bandai``, or a labels config;
     :func:`fit_classifier` passes the training data's).
     """
@@ -338,7 +424,8 @@ def classifier_gru(cfg: Mapping, *, input_dim: int, window: int | None = None,
                             feature_units=arch["feature_units"],
                             feature_activation=arch["feature_activation"],
                             recurrent_activation=arch["recurrent_activation"],
-                            dropout=arch["dropout"], window=window, zoo_config=dict(cfg),
+                            dropout=arch["dropout"], input_noise=arch.get("input_noise", 0.0),
+                            window=window, zoo_config=dict(cfg),
                             name=cfg["name"])
 
 
@@ -350,7 +437,8 @@ def fit_classifier(train: Any, val: Any = None, *, epochs: int = 20, minutes: fl
     Args:
         train: a :class:`~motionzoo.data.MotionSequence` made with ``labels=`` (for the zoo
             entry: ``representation="local"``, ``fps=30``, ``window=60``, as its ``data`` says;
-            no ``augment=["mirror"]``: mirroring turns a walk-left into a walk-right).
+            no ``augment=["mirror"]``: mirroring turns a walk-left into a walk-right; the
+            entry's ``data.label_mirror: true`` mirrors with the labels swapped instead).
         val: optional labelled MotionSequence read with ``labels=train.labels``.
         epochs: the most epochs.
         minutes: optional time budget; training stops after the batch that passes it.
@@ -515,8 +603,10 @@ def classify(classifier: MotionClassifier, motion: Any, *, step: int | None = No
         ('run', 0.93)
     """
     if not isinstance(classifier, MotionClassifier):
+        hint = (f" (a name or path such as {os.fspath(classifier)!r}: motionzoo.classify loads it, "
+                f"or motionzoo.load it first)" if isinstance(classifier, (str, os.PathLike)) else "")
         raise TypeError(f"classify: expected a MotionClassifier (motionzoo.models.classifier), "
-                        f"found {type(classifier).__name__}")
+                        f"found {type(classifier).__name__}{hint}")
     windows = take_windows(classifier, motion, step)
     probs = classifier.probabilities(windows, batch_size=batch_size)
     out = {}

@@ -13,6 +13,12 @@ A preset is a directory ``motionzoo/presets/<name>/`` holding
 card's config, and gives it its conventions, so :func:`motionzoo.generate` needs nothing else.
 A preset's licence is printed the first time it is loaded in a process.
 
+A card whose ``kind`` is ``"classifier"`` holds a motion classifier
+(:class:`motionzoo.models.classifier.MotionClassifier`, e.g. ``classifier_gru``) instead of a
+generator: its card also holds the label vocabularies (``labels``) and, instead of a quality
+table, the held-out accuracy per label field (``accuracy``); ``load`` gives the classifier, for
+:func:`motionzoo.classify` and ``motionzoo evaluate --classifier``.
+
 Example:
     >>> import motionzoo
     >>> motionzoo.list_presets()                                        # doctest: +SKIP
@@ -35,8 +41,8 @@ import numpy as np
 
 from motionzoo.layout import to_features
 
-__all__ = ["PresetError", "list_presets", "preset_card", "load_preset", "load", "preset_dir", "is_preset_dir",
-           "preset_seed", "regression_figures", "PRESETS_DIR", "CARD", "WEIGHTS", "SEED"]
+__all__ = ["PresetError", "list_presets", "preset_card", "load_preset", "load", "classify", "preset_dir",
+           "is_preset_dir", "preset_seed", "regression_figures", "PRESETS_DIR", "CARD", "WEIGHTS", "SEED"]
 
 #: Where the shipped presets live (package data).
 PRESETS_DIR = Path(__file__).resolve().parent
@@ -176,7 +182,9 @@ def load_preset(name_or_dir: str | os.PathLike, *, quiet: bool = False) -> Any:
 
     Returns:
         A ``motionzoo.models.MotionModel`` carrying ``conventions`` (ready for ``generate``),
-        compiled with its config's optimizer; ``model.preset_card`` holds the card.
+        compiled with its config's optimizer; ``model.preset_card`` holds the card. A
+        classifier preset (card ``kind: classifier``) gives a
+        :class:`~motionzoo.models.classifier.MotionClassifier` with its labels and conventions.
 
     Raises:
         PresetError: unknown name, a missing / corrupt card or weights file, a sha256 that does
@@ -197,7 +205,14 @@ def load_preset(name_or_dir: str | os.PathLike, *, quiet: bool = False) -> Any:
     except Exception as error:  # noqa: BLE001 - name the file whatever numpy raises
         raise PresetError(f"{path}: cannot be read as the preset's weights ({error})") from None
     _check_weight_count(card, weights, path.parent / CARD)
-    model = build(card["config"], input_dim=int(card["input_dim"]), compile=True)
+    if card.get("kind") == "classifier":
+        if not isinstance(card.get("labels"), Mapping):
+            raise PresetError(f"{path.parent / CARD}: a classifier card needs its 'labels' (the "
+                              f"label fields and vocabularies); found {card.get('labels')!r}")
+        model = build(card["config"], input_dim=int(card["input_dim"]), compile=True,
+                      window=int(card["conventions"]["window"]), labels=card["labels"])
+    else:
+        model = build(card["config"], input_dim=int(card["input_dim"]), compile=True)
     expected = [tuple(w.shape) for w in model.get_weights()]
     got = [tuple(w.shape) for w in weights]
     if expected != got:
@@ -293,6 +308,37 @@ def load(path_or_preset: str | os.PathLike) -> Any:
         raise PresetError(f"{path_or_preset}: no such file or directory (and not a preset name; "
                           f"available presets: {', '.join(list_presets()) or 'none'})")
     return load_preset(str(path_or_preset))
+
+
+def classify(classifier: Any, motion: Any, **kwargs: Any) -> dict[str, dict[str, Any]]:
+    """``motionzoo.classify``: what a take is, per label field, with a classifier or the name
+    of one.
+
+    :func:`motionzoo.models.classifier.classify` (see there for how the take is read and what
+    comes back), where ``classifier`` may also be what :func:`load` reads: a classifier
+    preset's name (``"classifier_gru"``) or directory, a ``classifier_gru`` run directory or
+    its ``.keras`` file. A name is loaded on every call: ``motionzoo.load`` it once to classify
+    many takes.
+
+    Args:
+        classifier: a MotionClassifier, or a preset name, preset or run directory, ``.keras`` file.
+        motion: a Motion, a BVH path, or global joint positions (T, 3J) / (T, J, 3).
+        **kwargs: ``step``, ``batch_size``.
+
+    Raises:
+        PresetError: an unknown preset name (listing the presets).
+        TypeError: the model there is not a classifier.
+
+    Example:
+        >>> out = motionzoo.classify("classifier_gru", "dataset-1_run_old_001.bvh")  # doctest: +SKIP
+        >>> out["content"]["label"]                                             # doctest: +SKIP
+        'run'
+    """
+    from motionzoo.models.classifier import classify as classify_model
+
+    if isinstance(classifier, (str, os.PathLike)):
+        classifier = load(classifier)
+    return classify_model(classifier, motion, **kwargs)
 
 
 # ------------------------------------------------------------------ the regression check

@@ -262,3 +262,172 @@ def make_preset(run_dir: str | os.PathLike, name: str, *, out_root: str | os.Pat
     _write_text(directory / CARD, json.dumps(card, indent=1))
     write_seed(directory, Path(bvh_root) / regression_data / spec["files"][0], conv.window)
     return directory
+
+
+# ------------------------------------------------------------------ a classifier preset
+def _classifier_markdown(card: Mapping) -> str:
+    acc = card["accuracy"]
+    fields = list(acc["fields"])
+    lines = [f"# Preset `{card['name']}` (motion classifier)", "", card.get("description", ""), "",
+             "```python", "import motionzoo",
+             f"motionzoo.classify({card['name']!r}, \"take.bvh\")   # {{field: {{label, probabilities}}}}",
+             "```", "", "```bash",
+             f"motionzoo evaluate --classifier {card['name']} ...   # recognition accuracy, FID, "
+             f"diversity, multimodality", "```", "",
+             "## Licence", "",
+             f"{card['licence']['name']} ({card['licence']['url']}): {card['licence']['attribution']}.",
+             "", "## Training", "",
+             f"- recipe: zoo entry `{card['config']['name']}` ({card['n_params']:,} parameters)",
+             f"- command: `{card['training']['command']}`",
+             f"- data: {card['training']['data']}",
+             f"- split: {card['training']['split']}",
+             "- labels: " + ", ".join(f"{f} ({len(v)} labels)"
+                                      for f, v in card["labels"]["vocabularies"].items()),
+             f"- weights: `{card['weights']['file']}`, {card['weights']['dtype']}, sha256 "
+             f"`{card['weights']['sha256']}` (checked on load)", "",
+             "## Held-out accuracy", "", acc["protocol"], "",
+             "| field | take accuracy | float32 | chance (uniform) | chance (majority) |",
+             "|---|---|---|---|---|"]
+    for f in fields:
+        row = acc["fields"][f]
+        lines.append(f"| {f} | {row['take_accuracy']:.3f} | {row['float32_take_accuracy']:.3f} | "
+                     f"{row['chance_uniform']:.3f} | {row['chance_majority']:.3f} "
+                     f"({row['majority_label']}) |")
+    if acc.get("skipped"):
+        lines += ["", "Takes too short for one window (not counted): "
+                  + ", ".join(f"`{n}`" for n in acc["skipped"]) + "."]
+    lines += ["", "card.json lists each held-out take's predicted labels under "
+              "`accuracy.predictions`; `tests/test_classifier_preset.py` classifies "
+              f"{', '.join('`' + f + '`' for f in card['regression']['files'])} again and checks "
+              f"the labels and the probabilities (within {card['regression']['atol']:g})."]
+    return "\n".join(lines) + "\n"
+
+
+def _classified(model: Any, files: Sequence[str]) -> tuple[dict, list[str]]:
+    """``{file name: classify(...)}`` of the takes long enough for a window, and the others."""
+    from motionzoo.models.classifier import classify
+
+    out, skipped = {}, []
+    window = model.conventions.window
+    for path in files:
+        try:
+            out[Path(path).name] = classify(model, path)
+        except ValueError as err:   # shorter than a window: named in the card, not counted
+            if f"needs at least {window} frames" not in str(err):
+                raise
+            skipped.append(Path(path).name)
+    return out, skipped
+
+
+def make_classifier_preset(model: Any, name: str, *, out_root: str | os.PathLike = PRESETS_DIR,
+                           test_files: Sequence[str], train_files: Sequence[str],
+                           regression_files: Sequence[str], command: str, data: str, split: str,
+                           training: Mapping[str, Any] | None = None,
+                           description: str | None = None,
+                           licence: Mapping[str, str] = BANDAI_NAMCO_LICENCE,
+                           regression_atol: float = 0.02) -> Path:
+    """Write ``out_root/name`` (float16 weights, card.json, PRESET.md) from a trained classifier.
+
+    The card's accuracy is measured here, with the float16 preset as ``motionzoo.classify``
+    runs it: each held-out take is classified (the mean of its windows' probabilities) and
+    its predicted label per field compared with the one its file name gives; the float32
+    model's accuracy is recorded beside it. Each take's predictions are kept in the card, and
+    the probabilities of the ``regression_files`` for the CI check.
+
+    Args:
+        model: a :class:`~motionzoo.models.classifier.MotionClassifier` carrying conventions.
+        name: the preset's name (a directory name).
+        out_root: where presets live (default: the package's ``motionzoo/presets``).
+        test_files: the held-out BVH takes (never trained on), as paths.
+        train_files: the takes it was trained on (names are recorded, for the overlap check of
+            ``motionzoo evaluate``).
+        regression_files: a few test takes, by file name, for the CI check.
+        command, data, split: how it was trained, for the card.
+        training: more figures of the training (epochs, kept epoch, ...), for the card.
+        description: one line (default: the zoo entry's).
+        licence: ``name``, ``url`` and ``attribution`` of the weights' licence.
+        regression_atol: the CI check's tolerance on a probability.
+
+    Returns:
+        The preset directory.
+
+    Example:
+        >>> make_classifier_preset(motionzoo.load("runs/clf/classifier_gru.keras"), "classifier_gru",
+        ...                        test_files=test, train_files=train, regression_files=[...],
+        ...                        command="...", data="...", split="...")   # doctest: +SKIP
+    """
+    from collections import Counter
+
+    from motionzoo.models.classifier import MotionClassifier
+
+    if not isinstance(model, MotionClassifier):
+        raise PresetError(f"make_classifier_preset: expected a MotionClassifier, found "
+                          f"{type(model).__name__}")
+    conv = model.conventions
+    if conv is None or conv.skeleton is None:
+        raise PresetError("make_classifier_preset: the classifier carries no conventions (train "
+                          "it with fit_classifier or a run)")
+    weights = model.get_weights()
+    if any(np.abs(w).max(initial=0) >= 65504 for w in weights):
+        raise PresetError(f"{name}: a weight exceeds float16's range")
+    directory = Path(out_root) / name
+    directory.mkdir(parents=True, exist_ok=True)
+    _write_weights(directory / WEIGHTS, weights, "float16")
+    labels = model.labels.get_config()
+    config = dict(model.zoo_config or {})
+    config["data"] = {**(config.get("data") or {}), "labels": labels}
+    held_out = [Path(f).name for f in test_files]
+    trained_on = sorted(Path(f).name for f in train_files)
+    if set(held_out) & set(trained_on):
+        raise PresetError(f"{name}: {len(set(held_out) & set(trained_on))} takes are both held out "
+                          f"and trained on, e.g. {sorted(set(held_out) & set(trained_on))[0]}")
+    card: dict[str, Any] = {
+        "format": _CARD_FORMAT, "kind": "classifier", "name": name,
+        "description": description or config.get("description", ""),
+        "config": config, "input_dim": int(model.input_dim), "n_params": int(model.count_params()),
+        "conventions": conv.get_config(), "labels": labels,
+        "weights": {"file": WEIGHTS, "dtype": "float16", "sha256": sha256_file(directory / WEIGHTS),
+                    "bytes": (directory / WEIGHTS).stat().st_size},
+        "licence": dict(licence),
+        "training": {"command": command, "data": data, "split": split,
+                     **{k: _clean(v) for k, v in (training or {}).items()},
+                     "held_out": held_out, "train_files": trained_on},
+        "created": datetime.date.today().isoformat(),
+    }
+    _write_text(directory / CARD, json.dumps(card, indent=1))
+    preset = load_preset(directory, quiet=True)
+
+    got16, skipped = _classified(preset, test_files)
+    got32, _ = _classified(model, test_files)
+    truth = {n: model.labels.labels_for(n) for n in got16}
+    train_labels = [model.labels.labels_for(n) for n in trained_on]
+    fields: dict[str, Any] = {}
+    for field, vocab in model.vocabularies.items():
+        majority = Counter(row[field] for row in train_labels).most_common(1)[0][0]
+        fields[field] = {
+            "take_accuracy": round(float(np.mean([got16[n][field]["label"] == truth[n][field]
+                                                  for n in got16])), 6),
+            "float32_take_accuracy": round(float(np.mean([got32[n][field]["label"] == truth[n][field]
+                                                          for n in got16])), 6),
+            "chance_uniform": round(1.0 / len(vocab), 6),
+            "chance_majority": round(float(np.mean([truth[n][field] == majority for n in got16])), 6),
+            "majority_label": majority}
+    step = max(1, conv.window // 2)
+    card["accuracy"] = {
+        "protocol": (f"motionzoo.classify on each of the {len(got16)} held-out takes at least one "
+                     f"window long (of {len(held_out)} held out): {conv.window}-frame windows every "
+                     f"{step} frames at {conv.fps:g} fps, probabilities averaged over the take's "
+                     f"windows, the most probable label against the file name's (float16 weights)."),
+        "test_takes": len(got16), "skipped": skipped, "fields": fields,
+        "predictions": {n: {f: got16[n][f]["label"] for f in model.fields} for n in got16},
+    }
+    missing = [f for f in regression_files if f not in got16]
+    if missing:
+        raise PresetError(f"{name}: regression takes {missing} are not classified held-out takes")
+    card["regression"] = {
+        "files": list(regression_files), "atol": regression_atol,
+        "probabilities": {n: {f: {k: round(v, 6) for k, v in got16[n][f]["probabilities"].items()}
+                              for f in model.fields} for n in regression_files}}
+    _write_text(directory / CARD, json.dumps(card, indent=1))
+    _write_text(directory / CARD_MD, _classifier_markdown(card))
+    return directory

@@ -13,6 +13,7 @@ architecture:
   feature_activation: tanh
   recurrent_activation: sigmoid
   dropout: 0.0
+  input_noise: 0.1       # std of Gaussian noise on the normalised inputs while training
 optimizer: {class_name: Adam, config: {learning_rate: 0.001, clipnorm: 1.0}}
 loss: sparse_categorical_crossentropy   # one per label field
 data:
@@ -21,5 +22,8 @@ data:
   batch_size: 64
   representation: local   # Holden et al. 2016, as lstm3_long_small
   fps: 30
-  # no augment: mirroring turns walk-left into walk-right (a content label)
+  # no augment: the sequence's mirror turns walk-left into walk-right (a content label) and
+  # keeps the label; label_mirror mirrors half the training windows with the labels swapped
+  # (the labels' mirror: TakeLabels.mirror_ids)
+  label_mirror: true
   labels: bandai          # the label fields and vocabularies; fit_classifier passes the data's
