@@ -84,7 +84,9 @@ plus learning_rate, optimizer and loss; values are read as YAML (units=256, wind
   motionzoo generate runs/lstm3/model.keras --seed walk.bvh --frames 400 --out walk.bvh
   motionzoo generate runs/lstm3 --seed walk.bvh --start 120 --frames 240 --out walk.gif
   motionzoo generate runs/lstm3 --seed walk.bvh --frames 400 --out walk.npz
-  motionzoo generate --preset lstm3_long_small --frames 400 --fix-feet --out walk.bvh   # feet locked""",
+  motionzoo generate --preset lstm3_long_small --frames 400 --fix-feet --out walk.bvh   # feet locked
+  motionzoo generate --preset lstm3_long_small_cond --label content=walk-left --label style=proud --out p.gif
+  motionzoo generate --preset lstm3_long_small --path "0,0 300,0 300,300" --frames 600 --out path.gif""",
     "presets": """examples:
   motionzoo presets
   motionzoo generate --preset lstm3_long_small --seed walk.bvh --frames 1000 --out walk.gif""",
@@ -560,6 +562,18 @@ def _mapped_seed(args: argparse.Namespace) -> Any:
     return args.seed if mapped is motion else mapped   # the path: messages name the file
 
 
+def _root_path(text: str | None) -> Any:
+    """--path: the waypoints, parsed and checked (units included), or None."""
+    from motionzoo.control import PathError, parse_path
+
+    if text is None:
+        return None
+    try:
+        return parse_path(text)
+    except PathError as error:
+        raise CLIError(f"--path {text!r}: {str(error).removeprefix('--path: ')}") from None
+
+
 def _sampling(args: argparse.Namespace) -> dict:
     """generate()'s sample / temperature / random_state from --sample, --temperature, --random-state."""
     if not args.sample and (args.temperature is not None or args.random_state is not None):
@@ -568,6 +582,31 @@ def _sampling(args: argparse.Namespace) -> dict:
     return dict(sample=bool(args.sample),
                 temperature=1.0 if args.temperature is None else args.temperature,
                 random_state=args.random_state)
+
+
+def _requested_labels(args: argparse.Namespace, model: Any) -> dict | None:
+    """--label FIELD=LABEL (repeated) as generate()'s labels=, checked against the model's."""
+    if not args.label:
+        labels = None
+    else:
+        labels = {}
+        for item in args.label:
+            field, sep, value = item.partition("=")
+            if not sep or not field or not value:
+                raise CLIError(f"--label {item!r}: expected FIELD=LABEL, e.g. --label content=run")
+            if field in labels:
+                raise CLIError(f"--label {field}= is given twice ({labels[field]!r} and {value!r})")
+            labels[field] = value
+    cond = getattr(model, "conditioning", None)
+    try:
+        if cond is not None:
+            cond.ids(labels, 1, "--label")
+        else:
+            synthesis.label_schedule(model, labels, 1)
+    except ValueError as error:
+        message = str(error).replace("labels={", "--label FIELD=LABEL for each of {")
+        raise CLIError(message.replace("generate: labels=", "--label")) from None
+    return labels
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -599,6 +638,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     conv = getattr(model, "conventions", None)
     if conv is None:
         raise CLIError(str(missing_conventions(f"{source}: the model", "a BVH seed needs them")))
+    control = {"labels": _requested_labels(args, model), "path": _root_path(args.path)}
     try:
         prepared = prepare_seed(model, _mapped_seed(args), start=args.start, up_axis=args.up)
     except ValueError as error:
@@ -615,7 +655,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if out.suffix.lower() in STREAMED_FORMATS and not args.fix_feet:
         # .bvh / .npz are written part by part: memory holds one part, the disk the whole take
         parts = synthesis.generate_chunks(model, seed[None], args.frames, chunk=synthesis.STREAM_CHUNK,
-                                          mode=args.mode, **_sampling(args))
+                                          mode=args.mode, **_sampling(args), **control)
         head = [seed[None]] if args.include_seed else []
         stream_generated(out, (prepared.to_seed_axes(part[0]) for part in itertools.chain(head, parts)),
                          args.frames + (len(seed) if args.include_seed else 0),
@@ -625,7 +665,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     else:
         try:
             generated = generate(model, seed[None], args.frames, mode=args.mode,
-                                 fix_feet=args.fix_feet, **_sampling(args))[0]
+                                 fix_feet=args.fix_feet, **_sampling(args), **control)[0]
         except ValueError as error:
             if args.fix_feet and "of memory is available" in str(error):
                 raise CLIError(f"{str(error).removeprefix('generate: ')}. --fix-feet needs the whole "
@@ -657,9 +697,20 @@ def cmd_presets(args: argparse.Namespace) -> int:
         row = (card.get("quality") or {}).get("table", {}).get(name, {})
         figures = ", ".join(f"{k} {row[k]:.3g}" for k in ("IJV_bones", "MID_avg", "err_400ms",
                                                             "retention_worst") if row.get(k) is not None)
+        if card.get("kind") == "classifier":
+            fields = (card.get("accuracy") or {}).get("fields", {})
+            accuracy = ", ".join(f"{f} {v['take_accuracy']:.2f}" for f, v in fields.items())
+            print(f"  held-out takes: accuracy {accuracy}")
+            print(f"  try: motionzoo evaluate --preset lstm3_long_small --classifier {name} --data DIR; "
+                  f"in Python motionzoo.classify({name!r}, 'take.bvh')")
+            continue
         if figures:
             print(f"  test takes: {figures} (cm)")
-        print(f"  try: motionzoo generate --preset {name} --seed walk.bvh --frames 1000 --out walk.gif")
+        labels = ""
+        if card.get("kind") != "classifier" and (card.get("config") or {}).get("architecture", {}).get(
+                "label_embedding"):
+            labels = " --label content=walk --label style=proud"
+        print(f"  try: motionzoo generate --preset {name}{labels} --frames 1000 --out walk.gif")
     return 0
 
 
@@ -847,6 +898,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fix-feet", action="store_true",
                    help="lock planted feet in the generated frames with two-bone leg IK (bone "
                         "lengths kept; contacts from the seed; see motionzoo.feet)")
+    p.add_argument("--label", action="append", default=[], metavar="FIELD=LABEL",
+                   help="what a conditioned model (e.g. lstm3_long_small_cond) generates, one per "
+                        "field: --label content=run --label style=old")
+    p.add_argument("--path", default=None, metavar="WAYPOINTS",
+                   help="a root path the character follows (a 'local' model): waypoints in cm on "
+                        "the ground, from where the seed ends, e.g. --path \"0,0 300,0 300,300\"")
     p.add_argument("--up", default="auto", choices=UP_AXES,
                    help="the seed's up axis (default auto: detected from its skeleton; Blender "
                         "writes z)")

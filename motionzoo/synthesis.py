@@ -29,6 +29,7 @@ Example:
 """
 from __future__ import annotations
 
+import bisect
 import contextlib
 import os
 import warnings
@@ -118,15 +119,37 @@ def _identity(y):
     return y
 
 
-def _window_frames(model, x, post=_identity, draw=None):
+class _BatchLabels:
+    """The label schedule of one batch of sequences: ids and embeddings per segment, and the
+    segment of each generated frame (frame k is the k-th prediction, 0 after the seed)."""
+
+    def __init__(self, model: Any, schedule: list, rows: slice) -> None:
+        self.starts = [start for start, _ in schedule]
+        self.ids = [ops.convert_to_tensor(ids[rows]) for _, ids in schedule]
+        self.embeddings = [model.label_condition(ids) for ids in self.ids]
+
+    def _segment(self, k: int) -> int:
+        return bisect.bisect_right(self.starts, k) - 1
+
+    def condition(self, k: int):
+        return self.embeddings[self._segment(k)]
+
+    def inputs(self, x, k: int):
+        return {"frames": x, "labels": self.ids[self._segment(k)]}
+
+
+def _window_frames(model, x, post=_identity, draw=None, labels=None):
     """Paper scheme: (B, T, D) tensor -> an endless iterator of (B, D) predicted frames (with
-    ``draw``, a FrameSampler: frames drawn from the model's stochastic head)."""
-    dim, first = int(x.shape[-1]), True
+    ``draw``, a FrameSampler: frames drawn from the model's stochastic head; with ``labels``, a
+    _BatchLabels: the labels of each frame)."""
+    dim, first, k = int(x.shape[-1]), True, 0
     while True:
+        inputs = x if labels is None else labels.inputs(x, k)
+        k += 1
         if draw is None:
-            y = _last_frame(model(x, training=False))
+            y = _last_frame(model(inputs, training=False))
         else:
-            y = draw(_last_frame(model.distribution(x, training=False)))
+            y = draw(_last_frame(model.distribution(inputs, training=False)))
         if first:
             _check_prediction(y, dim)
             first = False
@@ -136,7 +159,7 @@ def _window_frames(model, x, post=_identity, draw=None):
         x = ops.concatenate([x[:, 1:], ops.expand_dims(y, 1)], axis=1)
 
 
-def _sequence_states(model, x):
+def _sequence_states(model, x, condition=None):
     """Recurrent states after the frames ``x`` (B, T, D) from one full-sequence pass, or None.
 
     A seed fed one ``step`` at a time costs T small matmuls per layer; the layers' own
@@ -152,7 +175,7 @@ def _sequence_states(model, x):
             and callable(getattr(layer, "get_initial_state", None)) for layer in layers):
         return None
     batch = int(x.shape[0])
-    h, states = x, []
+    h, states = (x if condition is None else model._with_condition(x, condition)), []
     for layer in layers:
         init = list(layer.get_initial_state(batch))
         last, outputs, new = layer.inner_loop(sequences=h, initial_state=init, mask=None,
@@ -167,34 +190,41 @@ def _sequence_states(model, x):
     return states
 
 
-def _stateful_frames(model, x, post=_identity, draw=None):
+def _stateful_frames(model, x, post=_identity, draw=None, labels=None):
     """Seed once through ``step``, then one ``step`` per new frame carrying the state: an endless
     iterator of (B, D) frames (the state lives in the iterator, so parts taken from it in turn
-    continue one another exactly)."""
+    continue one another exactly). With ``labels`` (a _BatchLabels) the seed is read with the
+    first segment's labels and every frame with its own: the state carries through a switch."""
     batch, length = int(x.shape[0]), int(x.shape[1])
-    states = _sequence_states(model, x[:, :-1]) if length > 1 else None
+    seed_cond = {} if labels is None else {"condition": labels.condition(0)}
+    states = _sequence_states(model, x[:, :-1], **seed_cond) if length > 1 else None
     sampled = {} if draw is None else {"sampler": draw}
     if states is not None:
-        y, states = model.step(x[:, -1], states, **sampled)
+        y, states = model.step(x[:, -1], states, **sampled, **seed_cond)
     else:
         states = model.get_initial_state(batch)
         y = None
         for t in range(length):   # only the last step's frame is kept: draw only there
-            y, states = model.step(x[:, t], states, **(sampled if t == length - 1 else {}))
+            y, states = model.step(x[:, t], states, **(sampled if t == length - 1 else {}), **seed_cond)
     last = post(_check_prediction(_last_frame(y), int(x.shape[-1])))
     yield last
     # the frames after the first on raw weights (same numbers, ~2x faster) where the model allows
     stepper = FrameStepper.from_model(model, batch, sampler=draw)
     if stepper is not None:
         stepper.set_states(states)
-        step = stepper
+
+        def step(frame, k):
+            return stepper(frame, **({} if labels is None else {"condition": labels.condition(k)}))
     else:
-        def step(frame):
+        def step(frame, k):
             nonlocal states
-            y, states = model.step(frame, states, **sampled)
+            cond = {} if labels is None else {"condition": labels.condition(k)}
+            y, states = model.step(frame, states, **sampled, **cond)
             return y
+    k = 1
     while True:
-        last = post(_last_frame(step(last)))
+        last = post(_last_frame(step(last, k)))
+        k += 1
         yield last
 
 
@@ -217,6 +247,8 @@ def generate(
     sample: bool = False,
     temperature: float = 1.0,
     random_state: Any = None,
+    labels: Any = None,
+    path: Any = None,
 ) -> Any:
     """Continue a seed by ``n_frames`` predicted frames.
 
@@ -290,6 +322,19 @@ def generate(
         random_state: with ``sample=True``, scikit-learn's convention: None (not reproducible),
             an int, a ``numpy.random.RandomState`` / ``Generator`` or a ``torch.Generator``; the
             same value gives the same takes.
+        labels: for a model conditioned on labels (``model.conditioned``, e.g.
+            ``lstm3_long_small_cond``): what to generate. ``{"content": "run", "style": "old"}``
+            (every seed alike; every field the model knows), ``{field: [label per seed]}``, or a
+            schedule ``[(0, {...}), (300, {...}), ...]`` whose frames (0 first, increasing) are
+            generated frames at which the labels switch; the recurrent state carries through a
+            switch, the transition is the model's. The seed window is read with the first labels.
+            None for an unconditioned model.
+        path: a commanded root path for a model in the ``local`` representation
+            (:mod:`motionzoo.control`): a :class:`~motionzoo.control.RootPath`, waypoints (K, 2) in
+            cm on the ground axes (x, z for Y up) relative to where the seed's last frame stands,
+            or their text ``"0,0 300,0 300,300"``. Every generated frame's turning is steered
+            towards the path (pure pursuit, at the model's own speed) before it is fed back, so
+            the body follows; :func:`motionzoo.control.path_error` measures the distance.
 
     Returns:
         With a Motion / BVH seed: a :class:`motionzoo.Motion` on the model's skeleton (the
@@ -327,6 +372,18 @@ def generate(
                       stacklevel=2)
     if normalizer is None and conv is not None:
         normalizer = conv.normalizer
+    if seed is None:   # a conditioned model starts from its labels' neutral pose
+        seed = neutral_seed(model, labels)
+        rep = _model_representation(conv, representation, parents, None)[0]
+        frames = _generate_arrays(model, seed, n_frames, mode=mode, batch_size=batch_size,
+                                  normalizer=normalizer, verbose=verbose, representation=rep,
+                                  parents=conv.parents, constrain_bones=constrain_bones,
+                                  sample=sample, temperature=temperature,
+                                  random_state=random_state, labels=labels, path=path)
+        if fix_feet:
+            frames = _fix_feet(frames, seed, conv, None, conv.parents, conv.fps)
+        return [_unseeded_motion(conv, f) for f in frames] if len(frames) > 1 else \
+            _unseeded_motion(conv, frames[0])
     motion_seed = _is_motion_seed(seed)
     skeleton, fps, joint_layout = None, None, False
     if motion_seed:
@@ -340,13 +397,22 @@ def generate(
                               normalizer=normalizer, verbose=verbose,
                               representation=representation, parents=parents,
                               constrain_bones=constrain_bones, sample=sample,
-                              temperature=temperature, random_state=random_state)
+                              temperature=temperature, random_state=random_state, labels=labels,
+                              path=path)
     if fix_feet:
         frames = _fix_feet(frames, seed, conv, skeleton, parents, fps)
     if not motion_seed:
         return to_joints(frames) if joint_layout else frames
     whole = np.concatenate([seed, frames]) if include_seed else frames
     return prepared.to_motion(whole, include_seed=include_seed)
+
+
+def _unseeded_motion(conv: Any, frames: np.ndarray) -> Any:
+    """A generated take without a seed as a Motion on the model's skeleton, at its fps."""
+    from motionzoo.bvh import positions_to_bvh
+
+    return positions_to_bvh(to_joints(np.asarray(frames, dtype=np.float64), conv.skeleton.n_joints),
+                            conv.skeleton, None, frame_time=1.0 / float(conv.fps))
 
 
 def _model_representation(conv: Any, representation: Any, parents: Any, skeleton: Any) -> tuple[Any, Any]:
@@ -381,6 +447,8 @@ def generate_chunks(
     sample: bool = False,
     temperature: float = 1.0,
     random_state: Any = None,
+    labels: Any = None,
+    path: Any = None,
 ) -> Iterator[np.ndarray]:
     """:func:`generate` on an array seed, ``chunk`` frames at a time: for takes longer than memory.
 
@@ -395,8 +463,8 @@ def generate_chunks(
 
     Args:
         model, seed, n_frames, mode, batch_size, normalizer, verbose, representation, parents,
-            constrain_bones, sample, temperature, random_state: as :func:`generate` with an
-            array seed (a Motion / BVH seed: take its window with :func:`prepare_seed` first).
+            constrain_bones, sample, temperature, random_state, labels, path: as :func:`generate`
+            with an array seed (a Motion / BVH seed: take its window with :func:`prepare_seed` first).
         chunk: frames per part (>= 1); default :data:`STREAM_CHUNK` (10,000).
 
     Returns:
@@ -428,7 +496,8 @@ def generate_chunks(
                              mode=mode, batch_size=batch_size, normalizer=normalizer, verbose=verbose,
                              representation=representation, parents=parents,
                              constrain_bones=constrain_bones, sample=sample,
-                             temperature=temperature, random_state=random_state)
+                             temperature=temperature, random_state=random_state, labels=labels,
+                             path=path)
     next(parts)                                      # every check, before the first frame
 
     def shaped():
@@ -708,13 +777,16 @@ def _generate_arrays(
     sample: bool = False,
     temperature: float = 1.0,
     random_state: Any = None,
+    labels: Any = None,
+    path: Any = None,
 ) -> np.ndarray:
     """:func:`generate` on array seeds with every convention given explicitly: the whole take in
     memory (bounded by :func:`check_output_size`), as one part of :func:`_generate_chunks`."""
     parts = _generate_chunks(model, seed, n_frames, chunk=None, mode=mode, batch_size=batch_size,
                              normalizer=normalizer, verbose=verbose, representation=representation,
                              parents=parents, constrain_bones=constrain_bones, sample=sample,
-                             temperature=temperature, random_state=random_state)
+                             temperature=temperature, random_state=random_state, labels=labels,
+                             path=path)
     shape = next(parts)                     # the output's (N, n_frames, 3J), once checked
     out = [part for part in parts]
     result = out[0] if len(out) == 1 else np.empty(shape, dtype=np.float32)
@@ -723,7 +795,7 @@ def _generate_arrays(
 
 def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normalizer, verbose,
                      representation, parents, constrain_bones, sample=False, temperature=1.0,
-                     random_state=None):
+                     random_state=None, labels=None, path=None):
     """The generation core: first the output shape (N, n_frames, 3J), then (N, k, 3J) float32 global
     frames, ``chunk`` frames at a time (None: all in one), continuing one another exactly: the
     recurrent state (or the window) of every seed batch lives on between the parts, and the root
@@ -740,6 +812,7 @@ def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normaliz
         raise ValueError(f"generate: chunk must be an integer >= 1 frames; found {chunk!r}")
     draw = _sampler(model, sample, temperature, random_state)
     arr, _ = _check_seed(seed)
+    schedule = label_schedule(model, labels, arr.shape[0] if arr.ndim == 3 else 1)
     if mode == "auto":
         mode = "stateful" if _supports_stateful(model) else "window"
     elif mode == "stateful" and not _supports_stateful(model):
@@ -753,6 +826,7 @@ def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normaliz
         constrain_bones = bool(((getattr(model, "zoo_config", None) or {}).get("generation") or {})
                                .get("constrain_bones", False))
     global_dim = arr.shape[-1]
+    follower = None if path is None else _path_follower(model, path, representation, arr, normalizer)
     anchor = None
     if representation is not None:
         arr, anchor = representation.encode(arr)
@@ -784,8 +858,12 @@ def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normaliz
     with _no_grad():
         for start in range(0, n_seeds, batch_size):
             x = ops.convert_to_tensor(arr[start:start + batch_size])
-            post = _identity if projector is None else projector.select(slice(start, start + batch_size))
-            runners.append(run(model, x, post, draw))
+            rows = slice(start, start + batch_size)
+            post = _identity if projector is None else projector.select(rows)
+            if follower is not None:   # steer first; the bone projection keeps the root channels
+                post = _then(follower.select(rows), post)
+            batch_labels = None if schedule is None else _BatchLabels(model, schedule, rows)
+            runners.append(run(model, x, post, draw, batch_labels))
     done = 0
     for first in range(0, n_frames, chunk):
         k = min(chunk, n_frames - first)
@@ -814,6 +892,104 @@ def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normaliz
                 f"Train longer or with a lower learning rate, or check the model",
                 frame=at, frames=result[0] if np.ndim(seed) == 2 else result)
         yield result
+
+
+def _then(first, second):
+    """The post hook that applies ``first``, then ``second``."""
+    if second is _identity:
+        return first
+    return lambda y: second(first(y))
+
+
+def _path_follower(model: Any, path: Any, representation: Any, seed: np.ndarray, normalizer: Any):
+    """The :class:`motionzoo.control.PathFollower` of ``generate(..., path=)`` for global seeds
+    (N, T, 3J): its turns at most 3 rad/s at the model's frame rate."""
+    from motionzoo.control import PathFollower, RootPath, parse_path, seed_start
+    from motionzoo.conventions import get_conventions
+
+    if isinstance(path, str):
+        path = parse_path(path)
+    elif not isinstance(path, RootPath):
+        path = RootPath.from_waypoints(path)
+    conv = get_conventions(model)
+    fps = float(conv.fps) if conv is not None and conv.fps else 30.0
+    cm = conv.cm_per_unit if conv is not None and conv.cm_per_unit else 1.0
+    if representation is None or not hasattr(representation, "kept"):
+        PathFollower(path, representation, np.zeros((1, 2)), np.zeros(1))   # raises PathError
+    position, yaw = seed_start(representation, seed)
+    return PathFollower(path, representation, position, yaw, normalizer=normalizer,
+                        cm_per_unit=cm, max_turn=3.0 / fps, fps=fps)
+
+
+def _is_schedule(labels: Any) -> bool:
+    return (isinstance(labels, (list, tuple)) and len(labels) > 0
+            and all(isinstance(e, (list, tuple)) and len(e) == 2 and isinstance(e[1], dict) for e in labels))
+
+
+def label_schedule(model: Any, labels: Any, n_seeds: int) -> list[tuple[int, np.ndarray]] | None:
+    """``generate``'s ``labels=`` as a schedule: ``[(start frame, (n_seeds, F) label ids), ...]``,
+    or None for an unconditioned model given no labels.
+
+    Raises:
+        motionzoo.data.labels.LabelError: (a ValueError) labels for an unconditioned model, none
+            for a conditioned one, an unknown field or label (naming the labels the model knows),
+            or a schedule whose frames do not start at 0 and increase.
+
+    Example:
+        >>> label_schedule(model, [(0, {"content": "walk", "style": "normal"}),
+        ...                        (300, {"content": "run", "style": "normal"})], 1)  # doctest: +SKIP
+        [(0, array([[14, 8]])), (300, array([[10, 8]]))]
+    """
+    from motionzoo.data.labels import LabelError
+    from motionzoo.models.conditioning import check_schedule_frames
+
+    cond = getattr(model, "conditioning", None)
+    if cond is None:
+        if labels is not None:
+            raise LabelError(f"generate: labels= asks for a motion, and model "
+                             f"{getattr(model, 'name', type(model).__name__)!r} is not conditioned on "
+                             f"labels; use a conditioned entry (e.g. lstm3_long_small_cond) or leave "
+                             f"labels out")
+        return None
+    if _is_schedule(labels):
+        starts = check_schedule_frames([start for start, _ in labels])
+        return [(start, cond.ids(part, n_seeds, "generate: labels")) for start, (_, part)
+                in zip(starts, labels)]
+    return [(0, cond.ids(labels, n_seeds, "generate: labels"))]
+
+
+def neutral_seed(model: Any, labels: Any) -> np.ndarray:
+    """The seed ``generate(model, None, n, labels=...)`` starts from: per sequence, the training
+    data's neutral pose of its (first) labels held for one window, moving at the labels' mean
+    root velocity; (N, window, 3J) raw global positions, N = the number of label rows.
+
+    Raises:
+        LabelError: the model is not conditioned, or has no poses (not fitted on data).
+        ConventionsError: the model carries no conventions.
+    """
+    from motionzoo.conventions import get_conventions
+    from motionzoo.data.labels import LabelError
+
+    cond = getattr(model, "conditioning", None)
+    if cond is None:
+        raise LabelError("generate: seed=None starts from the neutral pose of the requested labels; "
+                         f"model {getattr(model, 'name', type(model).__name__)!r} is not conditioned "
+                         f"on labels: give a seed")
+    conv = get_conventions(model)
+    _require_conventions(conv, "seed=None")
+    first = labels[0][1] if _is_schedule(labels) else labels
+    n = 1
+    if isinstance(first, dict):
+        n = max([len(v) for v in first.values() if not isinstance(v, str) and np.ndim(v) == 1] or [1])
+    frames = cond.neutral_frame(cond.ids(first, n, "generate: labels"))          # (N, D) raw
+    window = int(conv.window or getattr(model, "window", None) or 1)
+    feats = np.repeat(frames[:, None], window, axis=1)
+    rep = conv.representation
+    if rep is None:
+        return feats.astype(np.float32)
+    fixed = np.asarray(cond.poses.get("fixed") or np.zeros(3 * len(rep.fixed)), dtype=np.float64)
+    anchor = np.concatenate([np.zeros((n, 3)), np.broadcast_to(fixed, (n, fixed.size))], axis=1)
+    return rep.decode(feats, anchor).astype(np.float32)
 
 
 def _sampler(model: Any, sample: Any, temperature: Any, random_state: Any):

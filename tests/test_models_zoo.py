@@ -43,8 +43,21 @@ def motion_windows(n: int = 64, T: int = 12, seed: int = 0):
     return x[:, :T], x[:, T], x[:, 1:]
 
 
+def inputs(model, x):
+    """What the model takes: the frames, with one label row per sequence when it is conditioned."""
+    if not model.conditioned:
+        return x
+    return {"frames": x, "labels": model.conditioning.ids({"content": "walk", "style": "old"}, len(x))}
+
+
+def step_kwargs(model, n):
+    if not model.conditioned:
+        return {}
+    return {"condition": model.label_condition(inputs(model, np.zeros((n, 1, D)))["labels"])}
+
+
 def predict(model, x):
-    return keras.ops.convert_to_numpy(model(x))
+    return keras.ops.convert_to_numpy(model(inputs(model, x)))
 
 
 @pytest.mark.parametrize("name", ENTRIES)
@@ -56,7 +69,7 @@ def test_step_by_step_equals_call(name):
     states = model.get_initial_state(3)
     steps = []
     for t in range(x.shape[1]):
-        frame, states = model.step(keras.ops.convert_to_tensor(x[:, t]), states)
+        frame, states = model.step(keras.ops.convert_to_tensor(x[:, t]), states, **step_kwargs(model, 3))
         steps.append(keras.ops.convert_to_numpy(frame))
     if model.output_mode == "sequence":
         assert full.shape == x.shape
@@ -81,7 +94,8 @@ def test_save_and_load_gives_identical_predictions(name, tmp_path):
     assert loaded.window == model.zoo_config["data"]["window"] == model.window
     assert loaded.count_params() == model.count_params()
     # the generation interface survives loading
-    frame, _ = loaded.step(keras.ops.convert_to_tensor(x[:, 0]), loaded.get_initial_state(4))
+    frame, _ = loaded.step(keras.ops.convert_to_tensor(x[:, 0]), loaded.get_initial_state(4),
+                           **step_kwargs(loaded, 4))
     assert tuple(frame.shape) == (4, D)
 
 
@@ -105,7 +119,7 @@ def training_loss(model, x, y) -> float:
     """What ``fit`` minimises on (x, y): the compiled loss, plus the bone term where the entry
     has one (``evaluate`` reports the compiled loss alone)."""
     x, y = keras.ops.convert_to_tensor(x), keras.ops.convert_to_tensor(y)
-    return float(keras.ops.convert_to_numpy(model.compute_loss(x, y, model(x), training=True)))
+    return float(keras.ops.convert_to_numpy(model.compute_loss(inputs(model, x), y, model(inputs(model, x)), training=True)))
 
 
 @pytest.mark.parametrize("name", [n for n in ENTRIES if n != "zero_velocity"])
@@ -120,11 +134,11 @@ def test_short_training_run_lowers_the_loss(name):
         model.conventions = Conventions(skeleton=StandInSkeleton(), fps=30, window=10)
         measure = lambda: training_loss(model, x, y)   # noqa: E731
     else:
-        measure = lambda: model.evaluate(x, y, batch_size=64, verbose=0)   # noqa: E731
+        measure = lambda: model.evaluate(inputs(model, x), y, batch_size=64, verbose=0)   # noqa: E731
     before = measure()
     # lstm3_residual starts at the zero-velocity loss (zero-initialised head): give it longer
     epochs = 24 if name == "lstm3_residual" else 8
-    history = model.fit(x, y, batch_size=16, epochs=epochs, verbose=0)
+    history = model.fit(inputs(model, x), y, batch_size=16, epochs=epochs, verbose=0)
     after = measure()
     assert np.isfinite(history.history["loss"]).all()
     assert after < 0.9 * before, (before, after)

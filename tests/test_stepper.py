@@ -80,18 +80,16 @@ def test_generate_with_and_without_the_stepper_agree(monkeypatch):
     np.testing.assert_allclose(fast[:, :1], window[:, :1], rtol=1e-4, atol=1e-5)
 
 
-@pytest.mark.parametrize("threshold,mode", [(0, "onednn"), (10**12, "mkl")])
-def test_each_cpu_gemm_gives_the_same_frames(monkeypatch, threshold, mode):
-    from motionzoo.models import stepper as S
+@pytest.mark.parametrize("path", ["packed", "mm", "linear", "onednn"])
+def test_each_cpu_gemm_gives_the_same_frames(monkeypatch, path):
+    from motionzoo.models.layers import _gemm
 
-    if mode == "onednn" and not S._ONEDNN:
-        pytest.skip("torch built without oneDNN")
-    if mode == "mkl" and not S.K._MKL_PACKED:
-        pytest.skip("torch built without MKL's packed GEMM")
-    monkeypatch.setattr(S, "ONEDNN_MIN_WEIGHTS", threshold)
+    if not _gemm.available()[path]:
+        pytest.skip(f"torch built without the {path} GEMM")
+    monkeypatch.setenv(_gemm.GEMM_ENV, path)   # the per-machine choice, forced
     model = _model("lstm3_small", units=12)
     stepper = FrameStepper.from_model(model, 4)
-    assert {layer.linear.mode for layer in stepper.layers} == {mode}
+    assert {layer.linear.mode for layer in stepper.layers} == {path}
     states = model.get_initial_state(4)
     stepper.set_states(states)
     frame = torch.tensor(np.random.default_rng(5).normal(size=(4, 9)), dtype=torch.float32)

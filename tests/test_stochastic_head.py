@@ -138,7 +138,7 @@ def test_deterministic_entries_give_the_output_they_gave_before(name):
 
 def test_no_existing_entry_config_names_a_head():
     for name in motionzoo.list_models():
-        if name != "lstm3_long_small_gauss":
+        if name not in ("lstm3_long_small_gauss", "lstm3_long_small_cond"):
             assert "output_head" not in model_config(name)["architecture"], name
     arch = model_config("lstm3_long_small_gauss")["architecture"]
     assert arch["output_head"] == "gaussian"

@@ -53,7 +53,7 @@ def epoch_figures(model: Any, seeds: ValidationSeeds, n_frames: int, *, mode: st
     try:
         frames = generate(model, data.seed, n_frames, mode=mode, batch_size=batch_size,
                           normalizer=normalizer, verbose=0, representation=representation,
-                          parents=data.parents)
+                          parents=data.parents, labels=data.labels_for(model))
     except GenerationDiverged as error:   # NaN figures: training's own NaN check reports it
         frames = np.asarray(error.frames, dtype=np.float64)
     s = score_motion(frames, data.seed, data.parents, data.cm_per_unit, bones=seeds.bones,

@@ -20,9 +20,12 @@ from motionzoo.data.representation import (
 from motionzoo.data.root import check_root_mode, horizontal_mask, subtract_origin_inplace, up_axis_index
 from motionzoo.data.sources import MotionStore, load_source
 from motionzoo.data.windows import gather, gather_frames, window_index
+from motionzoo.layout import to_joints
 
 TARGETS = ("next", "sequence")
-AUGMENTATIONS = ("mirror", "rotate")
+AUGMENTATIONS = ("mirror", "rotate", "transition")
+#: ``augment=["transition"]``: the share of windows spliced into another, and the blend's frames
+TRANSITION_SHARE, TRANSITION_FRAMES = 0.5, 10
 _FIT_CHUNK_FRAMES = 1 << 16
 _FIT_CHUNK_WINDOWS = 64
 
@@ -96,7 +99,12 @@ class MotionSequence(keras.utils.PyDataset):
         augment: training-time augmentation, off by default: a list of ``"mirror"``
             (left/right, joint pairs matched by name; half the windows of a batch) and
             ``"rotate"`` (a random rotation about the up axis; a no-op for ``"local"``, which
-            is facing-normalised). Drawn per batch from ``seed``.
+            is facing-normalised) and ``"transition"`` (for a conditioned model's label inputs:
+            half the windows of a batch go over into another window of the batch at a random
+            frame in their middle half, blended over ``TRANSITION_FRAMES`` frames, with the
+            labels switching there, so the model learns to change motion when its labels
+            change: MultiAct-style transitions; batches then carry labels per frame,
+            ``(B, T, F)``). Drawn per batch from ``seed``.
         cache_dir: position cache directory (default ``$MOTIONZOO_CACHE_DIR`` or
             ``~/.cache/motionzoo``; False disables the cache).
         cm_per_unit: centimetres per position unit, for metrics in cm (None, the default:
@@ -135,7 +143,7 @@ class MotionSequence(keras.utils.PyDataset):
                  representation: str = "global", augment: Any = None,
                  verbose: Any = "auto", read_workers: int = 1,
                  shard: tuple[int, int] | None = None, joint_map: Any = None,
-                 min_shared: float = 0.5, labels: Any = None,
+                 min_shared: float = 0.5, labels: Any = None, label_inputs: bool = False,
                  _windows: tuple[np.ndarray, np.ndarray] | None = None,
                  **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -183,6 +191,11 @@ class MotionSequence(keras.utils.PyDataset):
             if not self.labels.fitted:
                 self.labels.fit(None if self.labels.kind == "table" else st.names)
             self._file_labels = self.labels.file_ids(st.names)   # per take; windows index into it
+        self.label_inputs = bool(label_inputs)
+        if self.label_inputs and self.labels is None:
+            raise ValueError("MotionSequence: label_inputs=True feeds each window's label ids to a "
+                             "conditioned model and needs labels= (a preset such as 'bandai', a "
+                             "CSV/JSON table or a labels config)")
 
         if normalizer is not None:
             if not isinstance(normalizer, Normalizer):
@@ -302,10 +315,49 @@ class MotionSequence(keras.utils.PyDataset):
     def __len__(self) -> int:
         return math.ceil(self.n_windows / self.batch_size)
 
-    def __getitem__(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+    def __getitem__(self, i: int) -> tuple[Any, np.ndarray]:
         sel, weight = self._selection(i)
-        X, y = self._batch(self._file_idx[sel], self._start[sel])
+        X, y, flip = self._batch_flips(self._file_idx[sel], self._start[sel])
+        if self.label_inputs:
+            labels = self._label_rows(self._file_idx[sel], flip)
+            if "transition" in self.augment:
+                X, y, labels = self._transitions(X, y, labels)
+            X = {"frames": X, "labels": labels}
         return (X, y) if weight is None else (X, y, weight)
+
+    def _transitions(self, X: np.ndarray, y: np.ndarray, labels: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Splice about half the windows into another window of the batch (see ``augment``):
+        frames, targets and (B, T, F) labels per frame."""
+        B, W = X.shape[:2]
+        per_frame = np.repeat(labels[:, None], W, axis=1)
+        rows = np.flatnonzero(self._aug_rng.random(B) < TRANSITION_SHARE) if B > 1 else np.zeros(0, int)
+        if not rows.size:
+            return X, y, per_frame
+        partner = (rows + self._aug_rng.integers(1, B, rows.size)) % B      # another window
+        cut = self._aug_rng.integers(W // 4, max(3 * W // 4, W // 4 + 1), rows.size)
+        # the whole sequence (frames and the target after the last): one splice serves both
+        S = np.concatenate([X, y[:, -1:] if y.ndim == 3 else y[:, None]], axis=1)   # (B, W+1, D)
+        t = np.arange(W + 1)
+        w = np.clip((t[None] - cut[:, None] + 1) / TRANSITION_FRAMES, 0.0, 1.0)[..., None]
+        S[rows] = (1 - w) * S[rows] + w * S[partner]        # right side: the unspliced batch
+        per_frame[rows] = np.where((t[None, :W] >= cut[:, None])[..., None], labels[partner][:, None],
+                                   per_frame[rows])
+        X = np.ascontiguousarray(S[:, :W], dtype=X.dtype)
+        y = np.ascontiguousarray(S[:, 1:] if y.ndim == 3 else S[:, W], dtype=y.dtype)
+        return X, y, per_frame
+
+    def _label_rows(self, fi: np.ndarray, flip: np.ndarray | None) -> np.ndarray:
+        """(B, F) label ids of windows of files ``fi``, in field order; a mirrored window takes
+        its label's mirror image where the labels define one (walk-left <-> walk-right)."""
+        cols = []
+        for field, ids in self._file_labels.items():
+            col = ids[fi]
+            mirror = getattr(self.labels, "mirror_ids", None)
+            if flip is not None and flip.any() and mirror is not None:
+                col = np.where(flip, mirror(field)[col], col)
+            cols.append(col)
+        return np.stack(cols, axis=1).astype(np.int64)
 
     def _selection(self, i: int) -> tuple[np.ndarray, np.ndarray | None]:
         """The window indices of batch ``i`` and, for a shard, their sample weights (None
@@ -378,9 +430,11 @@ class MotionSequence(keras.utils.PyDataset):
             subtract_origin_inplace(y, origin)
         return X, y
 
-    def _augment(self, X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Mirror half the windows and/or rotate each about the up axis (training only)."""
+    def _augment(self, X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Mirror half the windows and/or rotate each about the up axis (training only); also
+        which windows were mirrored (None without mirroring)."""
         B = X.shape[0]
+        flip = None
         next_only = y.ndim == 2
         Y = y[:, None] if next_only else y
         if "mirror" in self.augment:
@@ -399,18 +453,20 @@ class MotionSequence(keras.utils.PyDataset):
             center = X[:, 0, g]
             X[...] = rotate_global(X, angle, self.up_axis, center)
             Y[...] = rotate_global(Y, angle, self.up_axis, center)
-        return X, (Y[:, 0] if next_only else Y)
+        return X, (Y[:, 0] if next_only else Y), flip
 
-    def _batch(self, fi: np.ndarray, st: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _batch_flips(self, fi: np.ndarray, st: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         X, y = self._raw(fi, st)
+        flip = None
         if self.augment:
-            X, y = self._augment(X, y)
+            X, y, flip = self._augment(X, y)
         if self._mean is not None:
             X -= self._mean
             X *= self._inv
             y -= self._mean
             y *= self._inv
-        return X, y
+        return X, y, flip
 
     def _set_norm_arrays(self) -> None:
         if self.normalizer is None:
@@ -508,6 +564,41 @@ class MotionSequence(keras.utils.PyDataset):
         array each, in file order (views of the shared arrays: do not write into them)."""
         return [self._store.arrays[int(i)] for i in np.unique(self._file_idx)]
 
+    def take_features(self) -> list[np.ndarray]:
+        """The whole takes this dataset has windows of, in its representation and raw units
+        (not normalised): one (F_i, n_features) array each, in the order of
+        :meth:`take_positions` (views: do not write into them)."""
+        return [self._arrays[int(i)] for i in np.unique(self._file_idx)]
+
+    def take_label_ids(self) -> dict[str, np.ndarray]:
+        """``{field: (takes,) ids}`` of the takes of :meth:`take_features`; empty without labels."""
+        takes = np.unique(self._file_idx)
+        return {f: ids[takes] for f, ids in self._file_labels.items()}
+
+    def fixed_joint_mean(self) -> np.ndarray | None:
+        """The mean positions (3 values per joint) of the joints a local representation keeps
+        fixed (above the pelvis), over this dataset's takes; None for the global
+        representation."""
+        if self._rep is None:
+            return None
+        fixed = list(self._rep.fixed)
+        if not fixed:
+            return np.zeros(0)
+        J = self._store.arrays[0].shape[1] // 3
+        parts = [to_joints(a, J)[:, fixed].reshape(len(a), -1) for a in self.take_positions()]
+        return np.concatenate(parts).mean(axis=0)
+
+    def with_label_inputs(self, labels: Any = None) -> "MotionSequence":
+        """The same windows, as a conditioned generator is fed them: batches
+        ``({"frames": X, "labels": (B, F) ids}, y)`` (with ``labels``: read with those labels'
+        ids, e.g. a model's ``conditioning.labels``).
+
+        Raises:
+            ValueError: the dataset has no labels and none are given.
+        """
+        labels = self.labels if labels is None else labels
+        return self.subset(self._file_idx, self._start, labels=labels, label_inputs=True)
+
     def with_labels(self, labels: Any) -> "MotionSequence":
         """The same windows (and normaliser, shuffling, ...) with other labels per take, e.g. a
         classifier's (``ds.with_labels(classifier.labels)``: its vocabularies' ids).
@@ -526,7 +617,7 @@ class MotionSequence(keras.utils.PyDataset):
                   normalizer=self.normalizer, workers=self.workers,
                   use_multiprocessing=self.use_multiprocessing, max_queue_size=self.max_queue_size,
                   shard=(self.shard_index, self.shard_count) if self.shard_count > 1 else None,
-                  labels=self.labels)
+                  labels=self.labels, label_inputs=self.label_inputs)
         kw.update(overrides)
         return MotionSequence(self._store, _windows=(file_idx, start), **kw)
 

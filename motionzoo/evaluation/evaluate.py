@@ -67,6 +67,7 @@ def evaluate_models(
     feet: Any = "auto",
     up: Any = "y",
     classifier: Any = None,
+    labels: Mapping[str, Sequence[str]] | None = None,
 ) -> EvaluationReport:
     """Generate from the same seeds with every model and score them next to ground truth.
 
@@ -118,6 +119,9 @@ def evaluate_models(
             continue seeds); ``test_data`` must then be a MotionSequence of files the
             classifier's labels name, at its frame rate. The sample counts and caps are in
             ``settings["recognition"]``.
+        labels: ``{field: [label per seed]}`` that conditioned models (``model.conditioned``) are
+            asked for; default the labels of the takes the seeds come from (a labelled
+            MotionSequence). Unconditioned models ignore them.
 
     Returns:
         An :class:`EvaluationReport`; rows are the models in order, then ``"ground truth"``.
@@ -144,6 +148,8 @@ def evaluate_models(
     known_cm = cm_per_unit is not None or getattr(test_data, "cm_per_unit", None) is not None
     data = resolve_data(test_data, n_seeds, n_frames, cm_per_unit=cm_per_unit, normalizer=normalizer,
                         truth_frames=truth_frames, fps=fps)
+    if labels is not None:
+        data.labels = {f: list(v) for f, v in labels.items()}
     mask, bones_how = resolve_bones(bones, data)
     counted = np.flatnonzero(mask)
     left_out = np.flatnonzero((data.parents >= 0) & ~mask)
@@ -178,7 +184,8 @@ def evaluate_models(
             try:
                 frames = generate(model, data.seed, n_frames, mode=mode, batch_size=batch_size,
                                   normalizer=model_normalizer, verbose=verbose,
-                                  representation=representation, parents=data.parents)
+                                  representation=representation, parents=data.parents,
+                                  labels=data.labels_for(model))
             except GenerationDiverged as error:   # scored as NaN, marked as diverged
                 frames = np.asarray(error.frames, dtype=np.float64)
                 diverged[str(name)] = int(error.frame)

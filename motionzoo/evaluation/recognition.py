@@ -167,15 +167,21 @@ class RecognitionScorer:
                 "multimodality_pairs": {f: self._mm_pairs(f)[0] for f in self.fields},
                 "notes": list(dict.fromkeys(self.notes))}
 
-    def _mm_pairs(self, field: str) -> tuple[int, np.ndarray]:
+    def _mm_pairs(self, field: str, requested: dict | None = None) -> tuple[int, np.ndarray]:
         """(S_l used, the requested labels that have at least 2 takes)."""
-        values, counts = np.unique(self.requested[field], return_counts=True)
+        values, counts = np.unique((requested or self.requested)[field], return_counts=True)
         kept = values[counts >= 2]
         least = int(counts[counts >= 2].min()) if kept.size else 0
         return min(self.multimodality_pairs, least), kept
 
-    def score(self, takes: Any) -> dict[str, float]:
+    def score(self, takes: Any, requested: dict | None = None) -> dict[str, float]:
         """The recognition columns of one row: ``takes`` (N, F, 3J), one per seed in order.
+
+        Args:
+            takes: (N, F, 3J) global positions.
+            requested: ``{field: (N,) label ids}`` (the classifier's ids) the takes were asked
+                for, when not the seeds' own labels (e.g. a conditioned model asked for other
+                labels); default the seeds' labels.
 
         Example:
             >>> row = scorer.score(truth)                                          # doctest: +SKIP
@@ -183,7 +189,9 @@ class RecognitionScorer:
             ['acc_content', 'acc_style']
         """
         takes = np.asarray(takes)
-        n = len(next(iter(self.requested.values())))
+        requested = self.requested if requested is None else {
+            f: np.asarray(requested[f], dtype=np.int64) for f in self.fields}
+        n = len(next(iter(requested.values())))
         if len(takes) != n:
             raise ValueError(f"RecognitionScorer.score: expected one take per seed ({n}), found "
                              f"{len(takes)}")
@@ -192,7 +200,7 @@ class RecognitionScorer:
             return {c: float("nan") for c in self.columns}
         windows, feats, probs = _take_features(self.classifier, takes)
         for f in self.fields:
-            row[f"acc_{f}"] = recognition.recognition_accuracy(probs[f], self.requested[f])
+            row[f"acc_{f}"] = recognition.recognition_accuracy(probs[f], requested[f])
         row["fid"] = recognition.frechet_distance(self.reference, windows) \
             if len(self.reference) >= 2 and len(windows) >= 2 else float("nan")
         s_d = min(self.diversity_pairs, n)
@@ -201,12 +209,12 @@ class RecognitionScorer:
                               f"are {n} takes")
         row["diversity"] = recognition.diversity(feats, s_d, _RANDOM_STATE) if n >= 2 else float("nan")
         for f in self.fields:
-            s_l, kept = self._mm_pairs(f)
+            s_l, kept = self._mm_pairs(f, requested)
             if kept.size == 0:
                 self.notes.append(f"multimodality_{f}: no requested {f} label has 2 takes; NaN")
                 row[f"multimodality_{f}"] = float("nan")
                 continue
-            dropped = np.setdiff1d(np.unique(self.requested[f]), kept)
+            dropped = np.setdiff1d(np.unique(requested[f]), kept)
             if dropped.size:
                 names = self.classifier.labels.decode(f, dropped)
                 self.notes.append(f"multimodality_{f}: left out {', '.join(names)} (fewer than 2 "
@@ -214,7 +222,7 @@ class RecognitionScorer:
             if s_l < self.multimodality_pairs:
                 self.notes.append(f"multimodality_{f}: S_l = {s_l} pairs per label, not "
                                   f"{self.multimodality_pairs}: the fewest takes of a label")
-            mask = np.isin(self.requested[f], kept)
+            mask = np.isin(requested[f], kept)
             row[f"multimodality_{f}"] = recognition.multimodality(
-                feats[mask], self.requested[f][mask], s_l, _RANDOM_STATE)
+                feats[mask], requested[f][mask], s_l, _RANDOM_STATE)
         return {c: float(row[c]) for c in self.columns}

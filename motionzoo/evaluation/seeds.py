@@ -45,6 +45,13 @@ class EvaluationData:
     cm_per_unit: float
     fps: float = DEFAULT_FPS
     fps_known: bool = False
+    # {field: [label per seed]} of a labelled dataset's seeds (None without labels): what a
+    # conditioned model is asked to continue each seed as
+    labels: dict | None = None
+
+    def labels_for(self, model: Any) -> dict | None:
+        """The seeds' labels when ``model`` is conditioned on labels, else None."""
+        return self.labels if getattr(model, "conditioning", None) is not None else None
 
 
 def resolve_data(data: Any, n_seeds: int, n_frames: int, *, cm_per_unit: float | None = None,
@@ -75,6 +82,7 @@ def resolve_data(data: Any, n_seeds: int, n_frames: int, *, cm_per_unit: float |
                 f"{what}: the dataset has no skeleton (parents is None); IJV needs the parent of "
                 f"every joint: build it from BVH files or pass skeleton=")
         seed, truth = data.seeds(n_seeds, need)
+        labels = _seed_label_names(data, n_seeds, need)
         names = getattr(data, "joint_names", None)
         if normalizer is None:
             normalizer = getattr(data, "normalizer", None)
@@ -83,6 +91,7 @@ def resolve_data(data: Any, n_seeds: int, n_frames: int, *, cm_per_unit: float |
         if fps is None:
             fps = getattr(data, "fps", None)
     elif isinstance(data, (tuple, list)) and len(data) in (3, 4):
+        labels = None
         seed, truth, parents = (np.asarray(a) for a in data[:3])
         names = list(data[3]) if len(data) == 4 and data[3] is not None else None
         seed, truth = seed[:n_seeds], truth[:n_seeds]
@@ -113,7 +122,17 @@ def resolve_data(data: Any, n_seeds: int, n_frames: int, *, cm_per_unit: float |
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"{what}: fps must be a positive frame rate, found {fps!r}")
     return EvaluationData(seed, truth, parents, None if names is None else [str(n) for n in names],
-                 normalizer, 1.0 if cm_per_unit is None else float(cm_per_unit), fps, fps_known)
+                 normalizer, 1.0 if cm_per_unit is None else float(cm_per_unit), fps, fps_known,
+                 labels)
+
+
+def _seed_label_names(data: Any, n_seeds: int, need: int) -> dict | None:
+    """``{field: [label, ...]}`` of the seeds ``data.seeds(n_seeds, need)`` gives, or None."""
+    take_labels = getattr(data, "labels", None)
+    if take_labels is None or not hasattr(data, "seed_labels"):
+        return None
+    ids = data.seed_labels(n_seeds, need)
+    return {field: list(take_labels.decode(field, col)) for field, col in ids.items()}
 
 
 def resolve_bones(bones: Any, data: EvaluationData, what: str = "bones") -> tuple[np.ndarray, str]:

@@ -11,6 +11,7 @@ from typing import Any, Sequence
 
 import keras
 
+from motionzoo.models.conditioning import LabelConditioning, split_inputs
 from motionzoo.models.heads import DistributionHead
 from motionzoo.models.schemes import TrainingScheme
 
@@ -65,6 +66,12 @@ class MotionModel(keras.Model):
             ``MotionSequence`` and ``motionzoo.train_run`` set them, and
             :func:`motionzoo.generate` uses them by default. May be set later
             (``model.conventions = ...``).
+        conditioning: label conditioning (issue 19), or None for an unconditioned model: a
+            :class:`~motionzoo.models.conditioning.LabelConditioning` or its ``get_config()``
+            mapping (the label fields and vocabularies, the embedding size per field and, once
+            fitted on data, a neutral pose per label). A conditioned model takes
+            ``{"frames": (B, T, D), "labels": (B, F) or (B, T, F) label ids}``: every field's
+            learned embedding is fed in beside the frame at every step.
         **kwargs: ``keras.Model`` arguments (``name``, ...).
 
     Example:
@@ -87,6 +94,7 @@ class MotionModel(keras.Model):
         zoo_config: dict | None = None,
         training_scheme: Any = None,
         conventions: Any = None,
+        conditioning: Any = None,
         **kwargs,
     ):
         super().__init__(**kwargs)
@@ -110,6 +118,12 @@ class MotionModel(keras.Model):
                              f"predictions back at every step; it needs recurrent layers and "
                              f"output_mode='sequence', found output_mode={output_mode!r}")
         self.conventions = conventions
+        self.conditioning = LabelConditioning.resolve(conditioning)
+        if self.conditioning is not None and not self.recurrent_layers:
+            raise ValueError("MotionModel: label conditioning feeds the labels' embeddings to the "
+                             "recurrent layers; this model has none")
+        # one Embedding per label field, in the conditioning's field order (a list: Keras tracks it)
+        self.label_embeddings = [] if self.conditioning is None else self.conditioning.make_layers()
         #: the epoch schedules read (set by motionzoo.callbacks.TrainingSchedule)
         self.training_epoch = 0
         self._states_per_layer = None
@@ -160,10 +174,95 @@ class MotionModel(keras.Model):
                     f"takes {self.input_dim}; build the model for this data with "
                     f"motionzoo.build(name, dataset=train)")
             self.conventions = Conventions.from_dataset(x, self.zoo_config)
+            if self.conditioning is not None:
+                x = self.label_inputs(x, "fit")
+                self.conditioning.fit_poses(x)   # the neutral pose per label, for seed=None
+        if self.conditioning is not None and isinstance(kwargs.get("validation_data"), MotionSequence):
+            kwargs["validation_data"] = self.label_inputs(kwargs["validation_data"], "fit: validation_data")
         return super().fit(x, y, *args, **kwargs)
 
+    def label_inputs(self, sequence: Any, where: str = "fit") -> Any:
+        """A labelled MotionSequence as this conditioned model is fed it: batches
+        ``({"frames": X, "labels": ids}, y)`` with this model's label ids.
+
+        Raises:
+            LabelError: the sequence has no labels, or other label fields than the model's.
+        """
+        from motionzoo.data.labels import LabelError
+
+        if sequence.labels is None:
+            raise LabelError(f"{type(self).__name__}.{where}: model {self.name!r} is conditioned on "
+                             f"{self.conditioning.describe()} and the MotionSequence has no labels; "
+                             f"make it with labels= (e.g. labels='bandai')")
+        if tuple(sequence.labels.fields) != self.conditioning.fields:
+            raise LabelError(f"{type(self).__name__}.{where}: model {self.name!r} is conditioned on "
+                             f"{self.conditioning.describe()}; the MotionSequence's labels have the "
+                             f"fields {list(sequence.labels.fields)}")
+        if sequence.label_inputs and sequence.label_vocabularies == self.conditioning.vocabularies:
+            return sequence
+        return sequence.with_label_inputs(self.conditioning.labels)
+
+    @property
+    def conditioned(self) -> bool:
+        """Whether the model takes label ids beside its frames (``conditioning``)."""
+        return self.conditioning is not None
+
+    @property
+    def recurrent_input_dim(self) -> int | None:
+        """Values per step into the first recurrent layer: the frame's, plus the label
+        embeddings of a conditioned model."""
+        if self.input_dim is None:
+            return None
+        return self.input_dim + (0 if self.conditioning is None else self.conditioning.width)
+
+    def label_condition(self, ids):
+        """The label embeddings fed beside each frame: ``(B, F)`` ids -> ``(B, E)``, or
+        ``(B, T, F)`` ids -> ``(B, T, E)`` (E = ``conditioning.width``)."""
+        if self.conditioning is None:
+            raise ValueError(f"MotionModel {self.name!r} is not conditioned on labels; it takes "
+                             f"frames only")
+        ids = keras.ops.cast(keras.ops.convert_to_tensor(ids), "int32")
+        if int(ids.shape[-1]) != len(self.label_embeddings):
+            raise ValueError(f"MotionModel {self.name!r}: expected label ids with "
+                             f"{len(self.label_embeddings)} fields ({self.conditioning.describe()}) "
+                             f"in the last axis; found shape {tuple(ids.shape)}")
+        parts = [emb(ids[..., k]) for k, emb in enumerate(self.label_embeddings)]
+        return parts[0] if len(parts) == 1 else keras.ops.concatenate(parts, axis=-1)
+
+    def _with_condition(self, frames, condition):
+        """``frames`` (B, T, D) or (B, D) with the label embeddings appended (broadcast over T)."""
+        if condition is None:
+            return frames
+        condition = keras.ops.cast(condition, frames.dtype)
+        if len(frames.shape) == 3 and len(condition.shape) == 2:
+            condition = keras.ops.broadcast_to(
+                keras.ops.expand_dims(condition, 1),
+                (keras.ops.shape(frames)[0], keras.ops.shape(frames)[1], int(condition.shape[-1])))
+        return keras.ops.concatenate([frames, condition], axis=-1)
+
+    def _split(self, inputs):
+        """``(frames, label embeddings or None)`` of a call's inputs, checked."""
+        frames, ids = split_inputs(inputs)
+        if self.conditioning is None:
+            if ids is not None:
+                raise ValueError(f"MotionModel {self.name!r} is not conditioned on labels; it was "
+                                 f"given labels beside its frames")
+            return frames, None
+        if ids is None:
+            raise ValueError(f"MotionModel {self.name!r} is conditioned on "
+                             f"{self.conditioning.describe()}; call it with {{'frames': x, "
+                             f"'labels': (B, {len(self.conditioning.fields)}) ids}}")
+        return frames, self.label_condition(ids)
+
     def build(self, input_shape):
+        if isinstance(input_shape, dict):
+            input_shape = input_shape["frames"]
         shape = tuple(input_shape)
+        if self.conditioning is not None:
+            for emb in self.label_embeddings:
+                if not emb.built:
+                    emb.build((None,))
+            shape = shape[:-1] + (int(shape[-1]) + self.conditioning.width,)
         for layer in self.recurrent_layers:
             if not layer.built:
                 layer.build(shape)
@@ -224,6 +323,7 @@ class MotionModel(keras.Model):
         return self._forward(inputs, training)[1]
 
     def _forward(self, inputs, training=None):
+        inputs, condition = self._split(inputs)
         if training and self.recurrent_layers:
             scheme = self.training_scheme
             std = scheme.noise_std(self.training_epoch)
@@ -231,8 +331,8 @@ class MotionModel(keras.Model):
                 inputs = inputs + std * keras.random.normal(keras.ops.shape(inputs), dtype=inputs.dtype)
             ratio = scheme.teacher_forcing_ratio(self.training_epoch)
             if scheme.feeds_back and ratio < 1.0:
-                return self._feedback_call(inputs, ratio)
-        h = inputs
+                return self._feedback_call(inputs, ratio, condition)
+        h = self._with_condition(inputs, condition)
         for layer in self.recurrent_layers:
             h = layer(h)
         if self.output_mode == "last":
@@ -277,7 +377,7 @@ class MotionModel(keras.Model):
             loss = loss + keras.ops.cast(extra, loss.dtype)
         return loss
 
-    def _feedback_call(self, inputs, ratio: float):
+    def _feedback_call(self, inputs, ratio: float, condition=None):
         """Sequence-mode forward pass in which some input frames are the model's own previous
         predictions (auto-conditioning's blocks, or scheduled sampling's coin per sequence)."""
         scheme = self.training_scheme
@@ -293,7 +393,9 @@ class MotionModel(keras.Model):
                 else:
                     real = keras.random.uniform((batch, 1)) < ratio
                     frame = keras.ops.where(real, frame, previous)
-            h, states = self._step_layers(frame, states, record_grad=True)
+            step_in = frame if condition is None else self._with_condition(
+                frame, condition if len(condition.shape) == 2 else condition[:, t])
+            h, states = self._step_layers(step_in, states, record_grad=True)
             previous, p = self._head_output(h, frame)
             outputs.append(previous)
             params.append(p)
@@ -316,6 +418,8 @@ class MotionModel(keras.Model):
         return h, new_states
 
     def compute_output_shape(self, input_shape):
+        if isinstance(input_shape, dict):
+            input_shape = input_shape["frames"]
         if self.output_mode == "last":
             return (input_shape[0], input_shape[-1])
         return tuple(input_shape)
@@ -329,7 +433,7 @@ class MotionModel(keras.Model):
             states.extend(layer.get_initial_state(batch_size))
         return states
 
-    def step(self, frame, states: list, *, sampler=None):
+    def step(self, frame, states: list, *, sampler=None, condition=None):
         """Advance one frame: ``frame`` (B, D) and ``states`` -> (next frame (B, D), new states).
 
         Feeding the frames of a seed one by one from ``get_initial_state`` gives, at the last
@@ -340,6 +444,8 @@ class MotionModel(keras.Model):
             states: the flat state list from ``get_initial_state`` or the previous ``step``.
             sampler: for a stochastic head, a :class:`motionzoo.models.heads.FrameSampler`: the
                 next frame is drawn from the head instead of being its mean / mode.
+            condition: for a conditioned model, the label embeddings of this step, (B, E), from
+                :meth:`label_condition` (a label schedule passes another one from its frame on).
 
         Returns:
             ``(next_frame, new_states)``.
@@ -351,7 +457,11 @@ class MotionModel(keras.Model):
             raise ValueError(f"MotionModel.step: expected {sum(self._states_per_layer)} state "
                              f"tensors, got {len(states)}")
         frame = keras.ops.convert_to_tensor(frame)  # a residual head adds it to a tensor
-        h, new_states = self._step_layers(frame, states)
+        if (condition is None) != (self.conditioning is None):
+            raise ValueError(f"MotionModel.step: model {self.name!r} "
+                             + ("is conditioned on labels: pass condition=model.label_condition(ids)"
+                                if condition is None else "is not conditioned on labels; found condition="))
+        h, new_states = self._step_layers(self._with_condition(frame, condition), states)
         if sampler is not None and self.output_distribution is not None:
             return sampler(self._head_output(h, frame)[1]), new_states
         return self._head(h, frame), new_states
@@ -371,6 +481,8 @@ class MotionModel(keras.Model):
             training_scheme=self.training_scheme.get_config(),
             conventions=None if self.conventions is None else self.conventions.get_config(),
         )
+        if self.conditioning is not None:   # unconditioned models keep the config they had
+            config["conditioning"] = self.conditioning.get_config()
         return config
 
     @classmethod

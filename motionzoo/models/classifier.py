@@ -361,8 +361,9 @@ def _sizes(vocab: Mapping[str, list]) -> str:
 
 
 class MeanValAccuracy(keras.callbacks.Callback):
-    """Adds ``val_mean_accuracy``, the mean of the fields' ``val_<field>_accuracy``, to each
-    epoch's logs, for EarlyStopping / ModelCheckpoint to keep the best epoch by (place it
+    """Adds ``val_mean_accuracy``, the mean of the fields' ``val_<field>_accuracy`` (and
+    ``val_mean_error``, one minus it: what ``motionzoo train`` keeps a classifier's epoch by), to
+    each epoch's logs, for EarlyStopping / ModelCheckpoint to keep the best epoch by (place it
     before them in ``callbacks``).
 
     Why not ``val_loss``: on few takes the cross-entropy of held-out takes rises from the first
@@ -382,6 +383,8 @@ class MeanValAccuracy(keras.callbacks.Callback):
                 and k != "val_mean_accuracy"]
         if accs:
             logs["val_mean_accuracy"] = float(np.mean(accs))
+            # what a run's checkpoint keeps the lowest of (motionzoo.runs monitors minima)
+            logs["val_mean_error"] = 1.0 - logs["val_mean_accuracy"]
 
 
 class _TimeBudget(keras.callbacks.Callback):

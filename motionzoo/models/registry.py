@@ -505,6 +505,9 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
         if window is None and getattr(dataset, "window", None) is not None:
             window = int(dataset.window)   # the windows the model is trained on
         _warn_data_differences(cfg, dataset)
+        if cfg["data"].get("labels") is not None and getattr(dataset, "labels", None) is not None:
+            # the label fields and vocabularies the model's ids index: the training data's
+            cfg["data"]["labels"] = dataset.labels.get_config()
     if input_dim is None:
         if skeleton is None:
             raise ConfigError(f"build({cfg['name']!r}): pass input_dim=, dataset= or skeleton= "

@@ -6,9 +6,10 @@ the head. For a paper-size LSTM3 that is about 2x the cost of the matmuls themse
 :class:`FrameStepper` takes the weights once and then runs a frame as
 
 - one matmul per LSTM layer against ``[W; U]`` stacked (the input and the recurrent part
-  in one GEMM), on weights prepared once (oneDNN for weights bigger than the cache, MKL's
-  packed GEMM for the rest; see ``_PackedLinear``), with the bias fused and hard sigmoid's
-  ``0.2 z + 0.5`` folded into the weights, so a gate is a single in-place ``clamp_``;
+  in one GEMM), on weights prepared once for the GEMM path this machine chose for the shape
+  (timed once and cached, as the training kernels choose theirs; see ``_PackedLinear``), and
+  hard sigmoid's ``0.2 z + 0.5`` folded into the weights, so a gate is a single in-place
+  ``clamp_``;
 - in-place gate and cell arithmetic on preallocated buffers (nothing allocated per frame
   but the returned frame), and the layer's new ``h`` written straight into the next GEMM's
   input buffer;
@@ -40,6 +41,7 @@ import torch
 from motionzoo.models.base import MotionModel
 from motionzoo.models.heads import DistributionHead
 from motionzoo.models.layers import _rnn_kernels as K
+from motionzoo.models.layers._gemm import StepGemm
 from motionzoo.models.layers.recurrent import _TANHS, MotionGRU, MotionLSTM, _gate_name
 
 __all__ = ["FrameStepper"]
@@ -51,50 +53,30 @@ def _value(variable) -> torch.Tensor:
     return variable.value.detach() if isinstance(variable, keras.Variable) else torch.as_tensor(variable)
 
 
-def _onednn_ok() -> bool:
-    try:
-        w = torch.ones(3, 2).to_mkldnn()
-        y = torch._C._nn.mkldnn_linear(torch.ones(1, 2).to_mkldnn(), w, torch.zeros(3).to_mkldnn())
-        return bool(torch.allclose(y.to_dense(), torch.full((1, 3), 2.0)))
-    except (AttributeError, RuntimeError):
-        return False
-
-
-_ONEDNN = torch.backends.mkldnn.is_available() and _onednn_ok()
-#: weight matrices with at least this many values (6 MB of float32) use oneDNN
-ONEDNN_MIN_WEIGHTS = 1_500_000
-
-
 class _PackedLinear:
-    """``x @ w + b`` for a fixed batch size, by the fastest small-batch GEMM at hand.
+    """``x @ w + b`` for a fixed batch size, on the GEMM path this machine chose for the shape.
 
-    CPU float32: weights too big for the cache (>= ``ONEDNN_MIN_WEIGHTS`` values) stream
-    from memory once per frame, and there oneDNN's inner product on weights converted once
-    was 1.1-1.3x MKL's packed GEMM for B = 16-32 rows (2 AVX2 cores; a paper-size frame 33.6
-    -> 24.1 ms); smaller weights stay with MKL's packed GEMM, which wins while they are
-    cache-resident. The choice depends on the shape alone, so generation is reproducible.
-    Elsewhere ``addmm``.
+    The path (MKL packed GEMM, oneDNN's prepacked inner product, ``mm`` or ``linear``) is
+    :func:`motionzoo.models.layers._gemm.choose`'s: timed once per shape, batch and thread
+    count and cached on disk per CPU model, ISA and torch version (``$MOTIONZOO_GEMM`` forces
+    one). The same choice the training kernels make, so a machine whose packed GEMM loses to
+    oneDNN (AVX-512) or to plain ``mm`` steps on the winner. The bias is added in place after the
+    product (the paths agree to float32 rounding). Elsewhere than float32 CPU: ``addmm``.
     """
 
     def __init__(self, w: torch.Tensor, b: torch.Tensor | None, batch: int):
         self.w, self.b, self.batch = w.contiguous(), b, int(batch)
+        self.gemm = None
         self.mode = "addmm"
         if w.device.type == "cpu" and w.dtype == torch.float32:
-            if _ONEDNN and w.numel() >= ONEDNN_MIN_WEIGHTS:
-                self.mode = "onednn"
-                self.wm = self.w.t().contiguous().to_mkldnn()
-                self.bm = (self.b if self.b is not None else torch.zeros(w.shape[1])).contiguous().to_mkldnn()
-            elif K._MKL_PACKED:
-                self.mode = "mkl"
-                self.wt = self.w.t().contiguous()
-                self.packed = torch.ops.mkl._mkl_reorder_linear_weight(self.wt, self.batch)
+            self.gemm = StepGemm(self.w, self.batch)
+            self.mode = self.gemm.path
 
     def __call__(self, x: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
-        """The product, in ``out`` or (oneDNN and packed GEMM allocate theirs) a new tensor."""
-        if self.mode == "onednn":
-            return torch._C._nn.mkldnn_linear(x.contiguous().to_mkldnn(), self.wm, self.bm).to_dense()
-        if self.mode == "mkl":
-            return torch.ops.mkl._mkl_linear(x, self.packed, self.wt, self.b, self.batch)
+        """The product, in ``out`` or (the prepacked paths allocate theirs) a new tensor."""
+        if self.gemm is not None and self.gemm.w is None:   # packed, onednn, linear
+            y = self.gemm(x)
+            return y if self.b is None else y.add_(self.b)
         if self.b is not None:
             torch.addmm(self.b, x, self.w, out=out)
         else:
@@ -220,8 +202,10 @@ class FrameStepper:
         device = first.value.device
         dtype = getattr(torch, keras.backend.standardize_dtype(layers[0].compute_dtype))
         self.batch, self.dtype, self.device = int(batch_size), dtype, device
-        self.layers, in_dim = [], int(model.input_dim)
-        self.input_dim = in_dim
+        self.input_dim = int(model.input_dim)
+        # a conditioned model's label embeddings sit beside the frame in the first layer's input
+        self.condition_dim = int(model.recurrent_input_dim) - self.input_dim
+        self.layers, in_dim = [], self.input_dim + self.condition_dim
         for layer in layers:
             kind = _LSTMStep if isinstance(layer, MotionLSTM) else _GRUStep
             self.layers.append(kind(layer, in_dim, self.batch, dtype, device))
@@ -275,7 +259,7 @@ class FrameStepper:
         return [s for layer in self.layers for s in layer.states()]
 
     def _frame(self) -> torch.Tensor:
-        frame = self.layers[0].input()
+        frame = self.layers[0].input()[:, :self.input_dim]
         h = None
         for i, layer in enumerate(self.layers):
             h = layer()
@@ -295,13 +279,21 @@ class FrameStepper:
         return self.sampler(out) if self.sampler is not None else self.dist.frame(out)
 
     @torch.no_grad()
-    def __call__(self, frame: Any) -> torch.Tensor:
-        """The next frame (B, D) after ``frame`` (B, D); advances the states."""
+    def __call__(self, frame: Any, condition: Any = None) -> torch.Tensor:
+        """The next frame (B, D) after ``frame`` (B, D); advances the states. A conditioned
+        model's ``condition`` (B, E) (``MotionModel.label_condition``) goes beside the frame."""
         frame = torch.as_tensor(frame)
         if tuple(frame.shape) != (self.batch, self.input_dim):
             raise ValueError(f"FrameStepper: expected a frame of shape ({self.batch}, {self.input_dim}), "
                              f"got {tuple(frame.shape)}")
-        self.layers[0].input().copy_(frame)
+        if (condition is None) != (self.condition_dim == 0):
+            raise ValueError("FrameStepper: " + ("the model is conditioned on labels: pass condition="
+                                                 if condition is None else
+                                                 "the model is not conditioned on labels; found condition="))
+        target = self.layers[0].input()
+        target[:, :self.input_dim].copy_(frame)
+        if condition is not None:
+            target[:, self.input_dim:].copy_(torch.as_tensor(condition))
         if not self._use_graph:
             return self._output(self._frame())
         if self._graph is None:

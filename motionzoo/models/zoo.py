@@ -12,7 +12,9 @@ from typing import Any, Mapping
 import keras
 import numpy as np
 
+from motionzoo.data.labels import LabelError
 from motionzoo.models.base import MotionModel
+from motionzoo.models.conditioning import LabelConditioning
 from motionzoo.models.heads import GaussianHead, MixtureDensityHead
 from motionzoo.models.layers.kinematics import ForwardKinematics
 from motionzoo.models.layers.recurrent import MotionGRU, MotionLSTM
@@ -86,11 +88,29 @@ def _output_head(cfg: Mapping, units: int, name: str) -> keras.layers.Layer:
                       f"deterministic, gaussian, mdn; found {kind!r}")
 
 
+def _conditioning(cfg: Mapping) -> LabelConditioning | None:
+    """The entry's label conditioning: ``architecture.label_embedding`` values per field of its
+    ``data.labels`` (fitted: a preset with fixed vocabularies, or the training data's, which
+    ``build(..., dataset=train)`` passes). None without ``label_embedding``: labels alone are
+    only recorded by a run (for evaluation), the model does not take them."""
+    if "label_embedding" not in cfg["architecture"]:
+        return None
+    labels = (cfg.get("data") or {}).get("labels")
+    if labels is None:
+        raise ConfigError(f"config {cfg['name']!r}: architecture.label_embedding conditions the "
+                          f"model on labels, and data.labels is missing (e.g. labels: bandai)")
+    try:
+        return LabelConditioning(labels, embedding_dim=_field(cfg, "label_embedding"))
+    except LabelError as err:
+        raise ConfigError(f"config {cfg['name']!r}: data.labels: {err}") from None
+
+
 def _model(cfg: Mapping, recurrent, head, *, input_dim: int, window, residual=None) -> MotionModel:
     return MotionModel(recurrent, head, output_mode=_field(cfg, "output_mode"),
                        residual=_field(cfg, "residual") if residual is None else residual,
                        input_dim=input_dim, window=window, zoo_config=dict(cfg),
-                       training_scheme=cfg.get("training"), name=cfg["name"])
+                       training_scheme=cfg.get("training"), conditioning=_conditioning(cfg),
+                       name=cfg["name"])
 
 
 @register_builder("stacked_rnn")

@@ -258,7 +258,8 @@ def _start_run(directory: Path, plan: _Plan, train_ds: Any,
     directory = plan.place.directory if plan.place is not None else directory
     # the run's seed also fixes the initial weights and the training schemes' noise
     keras.utils.set_random_seed(int(plan.training.get("seed") or 0))
-    if model_kind(plan.config) == "classifier":   # its heads: the run's labels and vocabularies
+    conditioned = "label_embedding" in (plan.config.get("architecture") or {})
+    if model_kind(plan.config) == "classifier" or conditioned:   # the run's labels and vocabularies
         net = build(plan.config, dataset=train_ds, labels=train_ds.labels.get_config())
     else:
         net = build(plan.config, dataset=train_ds)
@@ -326,6 +327,12 @@ def _choose_monitor(net: Any, val_ds: Any, quality: Any) -> str:
     """``val_loss`` (``loss`` without validation windows), or the quantity the model's
     training scheme asks to monitor when MotionQuality can give it."""
     monitor = "val_loss" if val_ds is not None and val_ds.n_windows else "loss"
+    from motionzoo.models.classifier import MotionClassifier
+
+    if monitor == "val_loss" and isinstance(net, MotionClassifier):
+        # a classifier: held-out cross-entropy rises from the first epoch while accuracy still
+        # climbs (Bandai-Namco, docs/results.md), so the epoch kept is the most accurate one
+        return "val_mean_error"
     wanted = getattr(getattr(net, "training_scheme", None), "monitor", "val_loss")
     if wanted != "val_loss" and monitor == "val_loss" and net.trainable_weights:
         if quality is None:
@@ -388,6 +395,10 @@ def _fit_callbacks(directory: Path, plan: _Plan, *, resume: bool, monitor: str, 
         ``(callbacks, stopper, checkpoint)``.
     """
     fit_callbacks: list[keras.callbacks.Callback] = [quality] if quality is not None else []
+    if monitor == "val_mean_error":   # a classifier's: the mean of its fields' val accuracies
+        from motionzoo.models.classifier import MeanValAccuracy
+
+        fit_callbacks.append(MeanValAccuracy())
     stopper = _ResumableEarlyStopping(monitor=monitor, patience=plan.patience, mode="min",
                                       restore_best_weights=True,
                                       seed={**progress, "weights": seed_weights})
