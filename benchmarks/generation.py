@@ -13,10 +13,13 @@ Figures printed:
 - the bound: one frame of B sequences costs ``step_flops`` of matmuls; at the float32 matmul
   peak measured in the same run that is ``B * peak / flops`` frames/s. The raw-weights
   ``FrameStepper`` (what ``generate`` uses) and ``MotionModel.step`` are timed per frame after
-  the seed, as a percentage of that bound (target >= 60%).
+  the seed, as a percentage of that bound (target >= 75%); the GEMM path each layer's step
+  took (this machine's choice, ``motionzoo.models.layers._gemm``) and the ISA are printed.
 
 Run:
     python benchmarks/generation.py [--rounds 3] [--window-frames 2] [--stateful-frames 400] [--long 10000]
+    # lstm3_long_small's size (3 x 256, 66 features, a 60-frame seed): 10,000 frames x 32 < 1 min
+    python benchmarks/generation.py --units 256 --features 66 --window 60 --long 10000
 """
 from __future__ import annotations
 
@@ -78,6 +81,7 @@ def main() -> None:
     model, what = _build(args.features, args.units)
     print(f"model: {what}; {args.batch} sequences, seed {args.window} frames, "
           f"{args.features} features, {args.units} units")
+    print_machine(model, args.batch)
     rng = np.random.default_rng(0)
     seed = np.cumsum(rng.normal(0, 0.05, (args.batch, args.window, args.features)), 1).astype("float32")
 
@@ -121,10 +125,10 @@ def main() -> None:
         finally:
             synthesis.FrameStepper.from_model = slow_from_model
     fast, slow = b / med(t_fast), b / med(t_keras)
-    print(f"matmul peak (2048^2 float32 mm, same run): {peak:.0f} GFLOP/s; one frame of {b} sequences "
-          f"= {flops / 1e9:.2f} GFLOP -> bound {bound:.0f} frames/s")
+    print(f"matmul peak (2048^2 float32 mm, best after warm-up, same run): {peak:.0f} GFLOP/s; "
+          f"one frame of {b} sequences = {flops / 1e9:.2f} GFLOP -> bound {bound:.0f} frames/s")
     print(f"per frame after the seed: FrameStepper {fast:.0f} frames/s ({100 * fast / bound:.0f}% of the "
-          f"bound; target >= 60%), MotionModel.step {slow:.0f} frames/s ({100 * slow / bound:.0f}%); "
+          f"bound; target >= 75%), MotionModel.step {slow:.0f} frames/s ({100 * slow / bound:.0f}%); "
           f"stepper / step {fast / slow:.2f}x")
     if args.long:
         t = _time(lambda: generate(model, seed, args.long, mode="stateful", verbose=0))
@@ -141,12 +145,27 @@ def _per_frame(model, seed, n: int) -> float:
     return max(tn - t1, 1e-9) / (n - 1)
 
 
-def measure_matmul_peak(n: int = 2048, reps: int = 5) -> float:
-    """GFLOP/s of a large float32 matmul, median of ``reps`` (as benchmarks/recurrent.py)."""
+def measure_matmul_peak(n: int = 2048, reps: int = 7) -> float:
+    """GFLOP/s of a large float32 matmul: the best of ``reps`` after a warm-up (as
+    benchmarks/recurrent.py; a cold median reads the peak low)."""
     a, b = torch.randn(n, n), torch.randn(n, n)
-    torch.mm(a, b)
+    for _ in range(3):
+        torch.mm(a, b)
     times = [_time(lambda: torch.mm(a, b)) for _ in range(reps)]
-    return 2 * n**3 / statistics.median(times) / 1e9
+    return 2 * n**3 / min(times) / 1e9
+
+
+def print_machine(model, batch: int) -> None:
+    """The ISA the GEMM choice is keyed by, and the path the stepper takes per layer."""
+    from motionzoo.models.layers import _gemm
+
+    key = _gemm.machine_key()
+    print(f"CPU: {key['cpu']}; ISA: {' '.join(key['isa']) or '?'}; torch {key['torch']}; "
+          f"{torch.get_num_threads()} threads")
+    stepper = synthesis.FrameStepper.from_model(model, batch)
+    if stepper is not None:
+        print("FrameStepper GEMM per layer (this machine's choice, cached in "
+              f"{_gemm.cache_path()}): " + ", ".join(layer.linear.mode for layer in stepper.layers))
 
 if __name__ == "__main__":
     main()
