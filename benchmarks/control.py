@@ -33,7 +33,7 @@ from motionzoo import metrics, recognition
 from motionzoo.data import MotionSequence
 from motionzoo.data.splits import file_split
 from motionzoo.evaluation import evaluate_models
-from motionzoo.evaluation.recognition import RecognitionScorer, _take_features
+from motionzoo.evaluation.recognition import RecognitionScorer, _take_features, segment_accuracy
 from motionzoo.runs import load_run, train_run
 from motionzoo.synthesis import generate, neutral_seed
 
@@ -123,7 +123,7 @@ def evaluate(run, test_files, args) -> dict:
                              classifier=clf, verbose=0)
     report.save(args.out / "evaluation")
     cols = ["IJV_bones", "retention_worst", "acc_content", "acc_style", "fid", "diversity",
-            "multimodality_content", "multimodality_style", "skate"]
+            "multimodality_content", "multimodality_style", "foot_skate"]
     table = {row: {c: report.table[row].get(c) for c in cols} for row in report.table}
     out["own_labels"] = table
     out["retention_blocks"] = {n: [round(float(r), 3) for r in v]
@@ -135,6 +135,12 @@ def evaluate(run, test_files, args) -> dict:
     for row, vals in table.items():
         print(f"   {row:24s} " + " ".join(f"{c} {vals[c]:.3g}" for c in cols if vals.get(c) is not None))
     print(f"   retention per 100-frame block: {out['retention_blocks']}")
+
+    # the reference of the accuracy targets: the real test takes, whole, as the classifier's card
+    takes = test.take_positions()          # every take with a window, in the order of its ids
+    real_labels = {f: test.labels.decode(f, v) for f, v in test.take_label_ids().items()}
+    out["real_takes"] = {"acc": _accuracy(clf, takes, real_labels)[0], "takes": len(takes)}
+    print(f"   real test takes (whole, {len(takes)}): accuracy {out['real_takes']['acc']}")
 
     # 2. the same seeds asked for another content (and a random style): control, and the
     #    label-shuffled control of FID
@@ -195,11 +201,7 @@ def evaluate(run, test_files, args) -> dict:
     schedule = [(start, {"content": [p[j] for p in plans], "style": own["style"][:n]})
                 for j, start in enumerate(starts)]
     frames = generate(cond, seed[:n], 900, labels=schedule, verbose=0)
-    per_segment = []
-    for j, start in enumerate(starts):
-        part = frames[:, start + TRANSITION:start + 300]
-        acc, _ = _accuracy(clf, part, {"content": [p[j] for p in plans], "style": own["style"][:n]})
-        per_segment.append(acc["content"])
+    per_segment = segment_accuracy(clf, frames, schedule, transition=TRANSITION)["content"]
     out["schedule"] = {"per_segment_content_accuracy": per_segment, "takes": n,
                        "retention_blocks": _blocks(frames, ref)}
     print(f"\n5. schedules of 3 contents over 900 frames, {n} takes: content accuracy per segment "
@@ -228,7 +230,7 @@ def strips(model, seed: np.ndarray, folder: Path, n_frames: int = 300) -> list[s
             frames = generate(model, seed[None], n_frames, labels=ask, verbose=0)[0]
             rows[ask[name]] = (np.concatenate([seed, frames]), skeleton, len(seed))
         path = folder / f"control_{name}.png"
-        plots.plot_pose_strip(rows, path, columns=7, fps=30)
+        plots.plot_pose_strip(rows, path, columns=7, fps=30, view="side")
         written.append(str(path))
     print(f"   strips: {', '.join(written)}")
     return written

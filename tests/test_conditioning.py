@@ -329,3 +329,22 @@ def test_evaluate_models_asks_a_conditioned_model_for_the_given_labels(trained, 
                                                           for f in ids}, **kw)
     assert same.table["m"]["MID_avg"] == own.table["m"]["MID_avg"]   # the seeds' labels by default
     assert other.table["m"]["MID_avg"] != own.table["m"]["MID_avg"]
+
+
+def test_segment_accuracy_classifies_each_segment_after_its_transition(walk_bow_files):
+    from motionzoo.evaluation.recognition import segment_accuracy
+
+    clf = motionzoo.load("classifier_gru")
+    ds = MotionSequence(walk_bow_files, window=60, step=30, normalize=False, shuffle=False, fps=30,
+                        verbose=False)
+    takes = ds.take_positions()                          # walk x 3 styles, then bow x 3
+    walk, bow = takes[0], takes[3]
+    n = min(len(walk), len(bow), 150)
+    both = np.concatenate([walk[:n], bow[:n]])[None]     # one take: a walk, then a bow
+    schedule = [(0, {"content": "walk"}), (n, {"content": "bow"})]
+    got = segment_accuracy(clf, both, schedule, transition=20)
+    want = [float(motionzoo.classify(clf, part)["content"]["label"] == label)
+            for part, label in ((walk[20:n], "walk"), (bow[20:n], "bow"))]
+    assert got == {"content": want}
+    with pytest.raises(ValueError, match="needs the classifier's window of 60"):
+        segment_accuracy(clf, both, schedule, transition=n - 30)

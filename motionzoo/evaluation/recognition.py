@@ -38,7 +38,7 @@ import numpy as np
 from motionzoo import recognition
 
 __all__ = ["DIVERSITY_PAIRS", "MULTIMODALITY_PAIRS", "RecognitionScorer", "recognition_columns",
-           "resolve_classifier"]
+           "resolve_classifier", "segment_accuracy"]
 
 #: Action2Motion's S_d and S_l
 DIVERSITY_PAIRS = 200
@@ -57,6 +57,54 @@ def recognition_columns(fields: Any) -> list[str]:
     fields = list(fields)
     return ([f"acc_{f}" for f in fields] + ["fid", "diversity"]
             + [f"multimodality_{f}" for f in fields])
+
+
+def segment_accuracy(classifier: Any, takes: Any, schedule: Any, *, transition: int = 30,
+                     field: str | None = None) -> dict[str, list[float]]:
+    """Recognition accuracy per segment of takes generated with a label schedule.
+
+    Each segment (from its start frame to the next one's, or the take's end) is read without its
+    first ``transition`` frames (the model's transition into the new labels) and classified as
+    a take (its windows' mean probabilities, as :func:`motionzoo.classify`); a segment counts
+    when the predicted label is the one the schedule asked for.
+
+    Args:
+        classifier: a :class:`~motionzoo.models.classifier.MotionClassifier` (or what
+            :func:`resolve_classifier` takes).
+        takes: (N, F, 3J) generated global frames, frame 0 the schedule's frame 0.
+        schedule: ``generate``'s schedule ``[(frame, {field: label or [label per take]}), ...]``.
+        transition: frames left out after each switch.
+        field: only this label field (default: every field of the classifier the schedule names).
+
+    Returns:
+        ``{field: [accuracy of segment 0, of segment 1, ...]}``.
+
+    Raises:
+        ValueError: a segment shorter than ``transition`` plus one classifier window.
+
+    Example:
+        >>> schedule = [(0, {"content": "walk"}), (300, {"content": "run"})]        # doctest: +SKIP
+        >>> segment_accuracy(clf, frames, schedule)                                 # doctest: +SKIP
+        {'content': [0.92, 0.81]}
+    """
+    clf = resolve_classifier(classifier)
+    takes = np.asarray(takes)
+    starts = [int(start) for start, _ in schedule] + [takes.shape[1]]
+    window = int(clf.conventions.window or clf.window)
+    fields = [f for f in clf.fields if f in schedule[0][1] and (field is None or f == field)]
+    out: dict[str, list[float]] = {f: [] for f in fields}
+    for (start, asked), end in zip(schedule, starts[1:]):
+        if end - start - transition < window:
+            raise ValueError(f"segment_accuracy: the segment at frame {start} has {end - start} "
+                             f"frames; after {transition} frames of transition it needs the "
+                             f"classifier's window of {window}")
+        _, _, probs = _take_features(clf, takes[:, start + transition:end])
+        for f in fields:
+            want = asked[f]
+            want = [want] * len(takes) if isinstance(want, str) else list(want)
+            ids = clf.labels.encode(f, want)
+            out[f].append(recognition.recognition_accuracy(probs[f], ids))
+    return out
 
 
 def resolve_classifier(classifier: Any) -> Any:
