@@ -79,7 +79,7 @@ def main() -> None:
     ap.add_argument("--n-seeds", type=int, default=128)
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--long-frames", type=int, default=10_000)
-    ap.add_argument("--temperatures", type=float, nargs="+", default=[1.0, 0.5, 0.25, 0.1])
+    ap.add_argument("--temperatures", type=float, nargs="+", default=[1.0, 0.5, 0.4, 0.25])
     ap.add_argument("--strips", type=Path, default=None, help="write pose strips per label here")
     args = ap.parse_args()
     train_files, test_files = file_split(args.data, args.test_share, args.seed)
@@ -90,7 +90,46 @@ def main() -> None:
         return
     results = evaluate(run, test_files, args)
     (args.out / "control.json").write_text(json.dumps(results, indent=1, default=float))
-    print(f"[control] written {args.out / 'control.json'}")
+    (args.out / "control.md").write_text(markdown(results))
+    print(f"[control] written {args.out / 'control.json'} and control.md")
+    print(markdown(results))
+
+
+def markdown(r: dict) -> str:
+    """The tables of docs/results.md from the results."""
+    f = lambda v: "n/a" if v is None else (f"{v:.3g}" if isinstance(v, float) else str(v))  # noqa: E731
+    rows = ["| row | IJV_bones (cm) | retention worst | acc content | acc style | FID | diversity | "
+            "multimodality content | foot skate |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for name, v in r["own_labels"].items():
+        rows.append(f"| {name} | {f(v['IJV_bones'])} | {f(v['retention_worst'])} | "
+                    f"{f(v['acc_content'])} | {f(v['acc_style'])} | {f(v['fid'])} | {f(v['diversity'])} | "
+                    f"{f(v['multimodality_content'])} | {f(v['foot_skate'])} |")
+    o, n, sc, p = r["other_labels"], r["no_seed"], r["schedule"], r["path"]
+    rows += ["", "| asked for | content acc | style acc | FID | retention per block |",
+             "|---|---:|---:|---:|---|",
+             f"| real test takes, whole ({r['real_takes']['takes']}) | "
+             f"{f(r['real_takes']['acc']['content'])} | "
+             f"{f(r['real_takes']['acc']['style'])} | | |",
+             f"| another content, random style (after 30 frames) | {f(o['acc']['content'])} | "
+             f"{f(o['acc']['style'])} | {f(o['fid'])} | {o['retention_blocks']} |",
+             f"| no seed, 10 contents x 15 styles | {f(n['acc']['content'])} | {f(n['acc']['style'])} | | "
+             f"{n['retention_blocks']} |",
+             f"| schedule of 3 contents, per segment after 30 frames | "
+             f"{' / '.join(f(a) for a in sc['per_segment_content_accuracy'])} | | | "
+             f"{sc['retention_blocks']} |",
+             "", "| sample=True, temperature | multimodality (same seed and labels) | retention per block |",
+             "|---:|---:|---|"]
+    for t, v in r["sampling"]["temperatures"].items():
+        rows.append(f"| {t} | {f(v['multimodality_same_seed'])} | {v['retention_blocks']} |")
+    long = r["sampling"]["long"]
+    rows += ["", f"10,000 sampled frames x 8 at temperature {long['temperature']}: finite "
+             f"{long['finite']}, retention per 1000 {long['retention_per_1000']}",
+             "", f"Path: a {p['path_cm'] / 100:.0f} m loop over {p['frames']} frames, {p['takes']} walks: "
+             f"mean root distance {f(p['mean_distance_cm'])} cm (unsteered "
+             f"{f(p['free_mean_distance_cm'])} cm); foot skate "
+             f"{f(p['skate_cm_per_contact_step'])} cm per contact step (unsteered "
+             f"{f(p['free_skate_cm_per_contact_step'])})"]
+    return "\n".join(rows) + "\n"
 
 
 def _ids(clf, field: str, labels) -> np.ndarray:

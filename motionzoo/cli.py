@@ -580,7 +580,7 @@ def _sampling(args: argparse.Namespace) -> dict:
         raise CLIError("--temperature and --random-state choose how frames are drawn; add --sample "
                        "(a model with a stochastic output head)")
     return dict(sample=bool(args.sample),
-                temperature=1.0 if args.temperature is None else args.temperature,
+                temperature=args.temperature,
                 random_state=args.random_state)
 
 
@@ -892,7 +892,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="draw every frame from the model's stochastic output head (output_head: "
                         "gaussian or mdn) instead of taking its mean")
     p.add_argument("--temperature", type=float, default=None, metavar="T",
-                   help="with --sample: scales the spread (> 0; default 1.0)")
+                   help="with --sample: scales the spread (> 0; default the model's "
+                        "generation.temperature, else 1.0)")
     p.add_argument("--random-state", type=_whole_number(0), default=None, metavar="S",
                    help="with --sample: an integer that makes the draws reproducible")
     p.add_argument("--fix-feet", action="store_true",

@@ -245,7 +245,7 @@ def generate(
     fix_feet: bool = False,
     up_axis: str = "auto",
     sample: bool = False,
-    temperature: float = 1.0,
+    temperature: float | None = None,
     random_state: Any = None,
     labels: Any = None,
     path: Any = None,
@@ -318,7 +318,9 @@ def generate(
         temperature: with ``sample=True``, a finite number > 0 that scales the standard
             deviation; for an MDN the mixture weights are also sharpened to
             ``softmax(logits / temperature)`` (Graves 2013). Towards 0 a draw tends to the
-            ``sample=False`` frame.
+            ``sample=False`` frame. Default (None): the model's ``generation.temperature``
+            config (``lstm3_long_small_cond``: 0.4, where sampled takes move like the data),
+            else 1.0.
         random_state: with ``sample=True``, scikit-learn's convention: None (not reproducible),
             an int, a ``numpy.random.RandomState`` / ``Generator`` or a ``torch.Generator``; the
             same value gives the same takes.
@@ -445,7 +447,7 @@ def generate_chunks(
     parents: Any = None,
     constrain_bones: bool | None = None,
     sample: bool = False,
-    temperature: float = 1.0,
+    temperature: float | None = None,
     random_state: Any = None,
     labels: Any = None,
     path: Any = None,
@@ -775,7 +777,7 @@ def _generate_arrays(
     parents: Any = None,
     constrain_bones: bool | None = None,
     sample: bool = False,
-    temperature: float = 1.0,
+    temperature: float | None = None,
     random_state: Any = None,
     labels: Any = None,
     path: Any = None,
@@ -794,7 +796,7 @@ def _generate_arrays(
 
 
 def _generate_chunks(model, seed, n_frames, *, chunk, mode, batch_size, normalizer, verbose,
-                     representation, parents, constrain_bones, sample=False, temperature=1.0,
+                     representation, parents, constrain_bones, sample=False, temperature=None,
                      random_state=None, labels=None, path=None):
     """The generation core: first the output shape (N, n_frames, 3J), then (N, k, 3J) float32 global
     frames, ``chunk`` frames at a time (None: all in one), continuing one another exactly: the
@@ -998,6 +1000,9 @@ def _sampler(model: Any, sample: Any, temperature: Any, random_state: Any):
 
     if not isinstance(sample, (bool, np.bool_)):
         raise ValueError(f"generate: sample must be True or False; found {sample!r}")
+    if temperature is None:   # the recipe's own, where it has one
+        temperature = ((getattr(model, "zoo_config", None) or {}).get("generation") or {}).get(
+            "temperature", 1.0)
     check_temperature(temperature)
     if not sample:
         make_generator(random_state)   # a malformed random_state is refused either way

@@ -15,7 +15,7 @@ def test_cli_sampling_flags():
     args = argparse.Namespace(sample=True, temperature=0.7, random_state=3)
     assert _sampling(args) == {"sample": True, "temperature": 0.7, "random_state": 3}
     assert _sampling(argparse.Namespace(sample=False, temperature=None, random_state=None)) == {
-        "sample": False, "temperature": 1.0, "random_state": None}
+        "sample": False, "temperature": None, "random_state": None}   # None: the model's own
     with pytest.raises(CLIError, match="add --sample"):
         _sampling(argparse.Namespace(sample=False, temperature=0.5, random_state=None))
 

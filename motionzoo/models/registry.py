@@ -80,7 +80,7 @@ _DATA_OPTIONS = ("representation", "fps", "augment", "root", "up_axis")
 _TRAINING_FIELDS = ("scheme", "ground_truth_frames", "condition_frames", "teacher_forcing_start",
                     "teacher_forcing_end", "decay_epochs", "input_noise", "noise_ramp_epochs",
                     "monitor", "bone_loss")
-_GENERATION_FIELDS = ("constrain_bones",)
+_GENERATION_FIELDS = ("constrain_bones", "temperature")
 # Architecture fields every entry accepts as overrides, whether or not its YAML sets them.
 _ARCHITECTURE_OPTIONS = ("output_head", "mixtures")
 

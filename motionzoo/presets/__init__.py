@@ -211,6 +211,13 @@ def load_preset(name_or_dir: str | os.PathLike, *, quiet: bool = False) -> Any:
                               f"label fields and vocabularies); found {card.get('labels')!r}")
         model = build(card["config"], input_dim=int(card["input_dim"]), compile=True,
                       window=int(card["conventions"]["window"]), labels=card["labels"])
+    elif card.get("conditioning"):   # the labels it was trained on, and their neutral poses
+        from motionzoo.models.conditioning import LabelConditioning
+
+        conditioning = LabelConditioning.from_config(card["conditioning"])
+        model = build(card["config"], input_dim=int(card["input_dim"]), compile=True,
+                      labels=conditioning.labels.get_config())
+        model.conditioning = conditioning
     else:
         model = build(card["config"], input_dim=int(card["input_dim"]), compile=True)
     expected = [tuple(w.shape) for w in model.get_weights()]
@@ -385,9 +392,14 @@ def regression_figures(model: Any, bvh_dir: str | os.PathLike, spec: Mapping[str
         truths.append(t)
     conv = model.conventions
     data = (np.stack(seeds), np.stack(truths), conv.parents, conv.joint_names)
+    labels = None
+    if getattr(model, "conditioning", None) is not None:   # each take asked for its own labels
+        rows = [model.conditioning.labels.labels_for(name) for name in spec["files"]]
+        labels = {f: [row[f] for row in rows] for f in model.conditioning.fields}
     report = evaluate_models({"preset": model}, data, n_frames=int(spec["n_frames"]),
                              n_seeds=len(seeds), mode="stateful", cm_per_unit=conv.cm_per_unit,
-                             fps=conv.fps, truth_frames=int(spec["truth_frames"]), verbose=0)
+                             fps=conv.fps, truth_frames=int(spec["truth_frames"]), verbose=0,
+                             labels=labels)
     row = report.table["preset"]
     return {c: float(row[c]) for c in spec["columns"]}
 

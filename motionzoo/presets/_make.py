@@ -194,6 +194,9 @@ def make_preset(run_dir: str | os.PathLike, name: str, *, out_root: str | os.Pat
         "description": description or config.get("description", ""),
         "config": config, "input_dim": int(model.input_dim), "n_params": int(model.count_params()),
         "conventions": conv.get_config(),
+        # a conditioned model's label fields, vocabularies and neutral poses (None: unconditioned)
+        "conditioning": (None if getattr(model, "conditioning", None) is None
+                         else model.conditioning.get_config()),
         "weights": {"file": WEIGHTS, "dtype": stored, "sha256": sha256_file(directory / WEIGHTS),
                     "bytes": (directory / WEIGHTS).stat().st_size},
         "licence": dict(licence),
@@ -211,8 +214,11 @@ def make_preset(run_dir: str | os.PathLike, name: str, *, out_root: str | os.Pat
     _write_text(directory / CARD, json.dumps(card, indent=1))
     preset = load_preset(directory, quiet=True)
 
+    # a conditioned model is asked, per seed, for the labels of the take it comes from
+    labels = None if getattr(model, "conditioning", None) is None else model.conditioning.labels
     test = MotionSequence(list(test_files), window=conv.window, step=10, normalize=False,
-                          shuffle=False, cm_per_unit=conv.cm_per_unit, fps=conv.fps, verbose=False)
+                          shuffle=False, cm_per_unit=conv.cm_per_unit, fps=conv.fps, verbose=False,
+                          labels=labels)
     baseline = build("zero_velocity", input_dim=3 * test.n_joints, compile=False)
     report = evaluate_models({name: preset, "float32 run": model, "zero_velocity": baseline}, test,
                              n_frames=n_frames, truth_frames=truth_frames, n_seeds=n_seeds,
