@@ -6,7 +6,9 @@ budget, evaluates 400-frame generations against the real continuation (Table 1 w
 position error and motion retention), and writes the figures, a GIF of the headline model's
 generation and a generated BVH file. Next to them it shows what the same recipe reaches with real
 data: the shipped preset continuing its seed clip (a GIF, and ``demo_vs_preset.png``, poses of
-both generations side by side), with the quality its card records.
+both generations side by side), with the quality its card records; and the conditioned preset
+``lstm3_long_small_cond`` asked for a label schedule from its seed clip (walk, then run, then
+bow: ``lstm3_long_small_cond_schedule.gif`` and a pose strip per segment).
 """
 from __future__ import annotations
 
@@ -25,6 +27,10 @@ from motionzoo.synthesis import generate, seed_window
 
 #: The model whose generation the GIF and the BVH show.
 HEADLINE = "lstm3_long_small"
+#: The conditioned preset that shows a label schedule, and the labels of its three segments.
+CONDITIONED = "lstm3_long_small_cond"
+SCHEDULE = ({"content": "walk", "style": "normal"}, {"content": "run", "style": "normal"},
+            {"content": "bow", "style": "normal"})
 
 #: (run name, zoo entry, overrides): the headline recipe, the paper's recipe at CPU size and the
 #: baseline, all at the headline's 30 fps and 2-second window so one test set serves them all.
@@ -116,6 +122,7 @@ def run_demo(out: str | Path = "demo_out", *, minutes: float = 5.0, seed: int = 
         strip = {f"this demo's {best.name}\n(synthetic, minutes)": demo_motion, **preset_rows}
         plots.plot_pose_strip(strip, out / "demo_vs_preset.png", fps=test.fps)
         written["strip"] = out / "demo_vs_preset.png"
+    _schedule_generation(out, written, max(eval_frames // len(SCHEDULE), 30), verbose=verbose)
     if verbose:
         print()
         print(report.to_markdown())
@@ -132,6 +139,28 @@ def run_demo(out: str | Path = "demo_out", *, minutes: float = 5.0, seed: int = 
         print(f"  {'runs':>10}: {out / 'runs'}")
         print(f"[demo] done in {time.perf_counter() - started:.0f} s")
     return written
+
+
+def _schedule_generation(out: Path, written: dict, segment: int, *, verbose: int) -> None:
+    """The conditioned preset asked for a label schedule (walk, then run, then bow, ``segment``
+    frames each) from its seed clip: a GIF and a pose strip per segment (nothing if the preset
+    is not installed)."""
+    if CONDITIONED not in list_presets():
+        return
+    model = load_preset(CONDITIONED, quiet=not verbose)
+    seed, skeleton, fps = seed_window(model, preset_seed(CONDITIONED))
+    schedule = [(i * segment, dict(labels)) for i, labels in enumerate(SCHEDULE)]
+    n_frames = segment * len(SCHEDULE)
+    generated = generate(model, seed[None], n_frames, labels=schedule, verbose=0)[0]
+    whole = np.concatenate([seed, generated])
+    written["schedule_gif"] = save_generated(out / f"{CONDITIONED}_schedule.gif", whole,
+                                             seed_frames=len(seed), skeleton=skeleton, fps=fps,
+                                             cm_per_unit=model.conventions.cm_per_unit)
+    rows = {f"{lab['content']} (frames {start}-{start + segment})":
+            (np.concatenate([seed, generated[start:start + segment]]), skeleton, len(seed))
+            for start, lab in schedule}
+    plots.plot_pose_strip(rows, out / f"{CONDITIONED}_schedule.png", fps=fps)
+    written["schedule_strip"] = out / f"{CONDITIONED}_schedule.png"
 
 
 def _preset_generation(out: Path, n_frames: int, written: dict, *, verbose: int) -> tuple[dict, dict | None]:

@@ -81,6 +81,8 @@ def test_demo_runs_end_to_end_on_tiny_settings(tmp_path):
         assert name in table
     for key in ("csv", "fig1", "fig2", "fig3", "gif", "bvh", "preset_gif", "strip"):
         assert written[key].is_file(), key
+    if "lstm3_long_small_cond" in motionzoo.presets.list_presets():   # one label schedule
+        assert written["schedule_gif"].is_file() and written["schedule_strip"].is_file()
     # the preset continues its shipped seed clip next to the demo's own training
     from PIL import Image
 
