@@ -6,6 +6,7 @@ the run machinery (its own fit, val_loss kept, no next-frame callbacks) and ``mo
 gives it back."""
 from __future__ import annotations
 
+import csv
 import json
 import os
 from pathlib import Path
@@ -60,10 +61,16 @@ def test_cli_trains_the_classifier_through_the_run_machinery(clf_run, takes):
     assert training["labels"] == preset.get_config()
     assert read_splits(clf_run)["labels"] == preset.get_config()
     assert "labels: preset 'bandai' (content: 16 labels, style: 15 labels)" in describe_run(clf_run)
-    # the classifier's fit: per-field losses, the kept epoch by val_loss, no MotionQuality
+    # the classifier's fit: per-field losses, the kept epoch by the mean val accuracy (its
+    # val_mean_error: one minus it), no MotionQuality
     metrics = json.loads((clf_run / "metrics.json").read_text())
-    assert metrics["monitor"] == "val_loss" and metrics["epochs"] == 2
-    assert {"val_content_accuracy", "val_style_loss"} <= set(metrics)
+    assert metrics["monitor"] == "val_mean_error" and metrics["epochs"] == 2
+    assert {"val_content_accuracy", "val_style_loss", "val_mean_accuracy"} <= set(metrics)
+    assert metrics["val_mean_error"] == pytest.approx(
+        1 - (metrics["val_content_accuracy"] + metrics["val_style_accuracy"]) / 2)
+    with open(clf_run / "history.csv", newline="") as handle:
+        errors = [float(r["val_mean_error"]) for r in csv.DictReader(handle)]
+    assert metrics["kept_epoch"] == 1 + int(np.argmin(errors))
     assert not any(k.startswith(("val_ijv", "val_mid", "val_energy")) for k in metrics)
     header = (clf_run / "history.csv").read_text().splitlines()[0].split(",")
     assert "content_loss" in header and "val_ijv" not in header

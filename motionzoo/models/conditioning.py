@@ -17,7 +17,7 @@ Example:
     >>> cond.width, cond.fields
     (8, ('content', 'style'))
     >>> cond.ids({"content": "run", "style": "old"}, 2).tolist()
-    [[7, 9], [7, 9]]
+    [[10, 11], [10, 11]]
 """
 from __future__ import annotations
 

@@ -30,14 +30,15 @@ A config has these top-level fields:
     training      optional: the training scheme (teacher_forcing, auto_conditioning,
                   scheduled_sampling; input noise), see ``motionzoo.models.schemes``
     generation    optional: ``constrain_bones`` (project every generated frame onto the
-                  seed's bone lengths before feeding it back)
+                  seed's bone lengths before feeding it back), ``temperature`` (what
+                  ``generate(..., sample=True)`` draws at unless told)
 
 Example:
     >>> import motionzoo
     >>> model = motionzoo.build("lstm3_small", input_dim=93)
     >>> motionzoo.list_models("lstm3*")
-    ['lstm3', 'lstm3_fk', 'lstm3_long_small', 'lstm3_long_small_gauss', 'lstm3_residual',
-     'lstm3_seq', 'lstm3_small', 'lstm3_small_bones']
+    ['lstm3', 'lstm3_fk', 'lstm3_long_small', 'lstm3_long_small_cond', 'lstm3_long_small_gauss',
+     'lstm3_residual', 'lstm3_seq', 'lstm3_small', 'lstm3_small_bones']
 """
 from __future__ import annotations
 
