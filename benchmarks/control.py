@@ -128,7 +128,9 @@ def markdown(r: dict) -> str:
              f"mean root distance {f(p['mean_distance_cm'])} cm (unsteered "
              f"{f(p['free_mean_distance_cm'])} cm); foot skate "
              f"{f(p['skate_cm_per_contact_step'])} cm per contact step (unsteered "
-             f"{f(p['free_skate_cm_per_contact_step'])})"]
+             f"{f(p['free_skate_cm_per_contact_step'])}); with `fix_feet=True` "
+             f"{f(p['fix_feet_skate_cm_per_contact_step'])} (unsteered "
+             f"{f(p['fix_feet_free_skate_cm_per_contact_step'])})"]
     return "\n".join(rows) + "\n"
 
 
@@ -297,6 +299,10 @@ def follow_path(model, seed, own, test, ref, n_frames: int = 600, n: int = 32) -
     origin, _ = seed_start(rep, seed[:n])
     free = generate(model, seed[:n], n_frames, labels=labels, verbose=0)
     steered = generate(model, seed[:n], n_frames, labels=labels, path=path, verbose=0)
+    # the same two with planted feet locked (generate(..., fix_feet=True), motionzoo.feet)
+    free_fixed = generate(model, seed[:n], n_frames, labels=labels, fix_feet=True, verbose=0)
+    steered_fixed = generate(model, seed[:n], n_frames, labels=labels, path=path, fix_feet=True,
+                             verbose=0)
 
     def skate(frames):
         s = foot_scores(frames, seed[:n], test.parents, test.joint_names, fps=test.fps)
@@ -307,12 +313,17 @@ def follow_path(model, seed, own, test, ref, n_frames: int = 600, n: int = 32) -
               "free_mean_distance_cm": path_error(free, path, rep, 1.0, origin),
               "skate_cm_per_contact_step": skate(steered),
               "free_skate_cm_per_contact_step": skate(free),
+              "fix_feet_skate_cm_per_contact_step": skate(steered_fixed),
+              "fix_feet_free_skate_cm_per_contact_step": skate(free_fixed),
+              "fix_feet_mean_distance_cm": path_error(steered_fixed, path, rep, 1.0, origin),
               "retention_blocks": _blocks(steered, ref)}
     print(f"\n6. a {path.length_cm / 100:.0f} m loop over {n_frames} frames, {n} walks: mean root distance "
           f"{result['mean_distance_cm']:.1f} cm (unsteered: {result['free_mean_distance_cm']:.1f}); "
           f"foot skate {result['skate_cm_per_contact_step']:.3f} cm per contact step (unsteered "
-          f"{result['free_skate_cm_per_contact_step']:.3f}); retention per block "
-          f"{result['retention_blocks']}")
+          f"{result['free_skate_cm_per_contact_step']:.3f}); with fix_feet "
+          f"{result['fix_feet_skate_cm_per_contact_step']:.3f} (unsteered "
+          f"{result['fix_feet_free_skate_cm_per_contact_step']:.3f}, distance "
+          f"{result['fix_feet_mean_distance_cm']:.1f} cm); retention per block {result['retention_blocks']}")
     return result
 
 
