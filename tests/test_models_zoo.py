@@ -119,7 +119,8 @@ def training_loss(model, x, y) -> float:
     """What ``fit`` minimises on (x, y): the compiled loss, plus the bone term where the entry
     has one (``evaluate`` reports the compiled loss alone)."""
     x, y = keras.ops.convert_to_tensor(x), keras.ops.convert_to_tensor(y)
-    return float(keras.ops.convert_to_numpy(model.compute_loss(inputs(model, x), y, model(inputs(model, x)), training=True)))
+    fed = inputs(model, x)
+    return float(keras.ops.convert_to_numpy(model.compute_loss(fed, y, model(fed), training=True)))
 
 
 @pytest.mark.parametrize("name", [n for n in ENTRIES if n != "zero_velocity"])
