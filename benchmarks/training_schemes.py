@@ -51,8 +51,11 @@ def main() -> None:
     models = {}
     for name, over in SCHEMES.items():
         keras.utils.set_random_seed(0)
+        # bone_loss=0: the bone term needs a skeleton (random data have none) and costs the
+        # same under every scheme; what differs is how the layers are stepped
         models[name] = motionzoo.build("lstm3_long_small", input_dim=args.features, units=args.units,
-                                       window=args.window, **{"scheme": "teacher_forcing", **over})
+                                       window=args.window, bone_loss=0.0,
+                                       **{"scheme": "teacher_forcing", **over})
         models[name].train_on_batch(x, y)       # warm-up
     times: dict[str, list[float]] = {n: [] for n in SCHEMES}
     for _ in range(args.rounds):
