@@ -59,19 +59,23 @@ def _scale(cm_per_unit: Any) -> str:
     return "unknown" if cm_per_unit is None else f"{cm_per_unit:g}"
 
 
+def _licence_and_training(card: Mapping) -> list[str]:
+    """The card's licence section and the first lines of its training section (every preset)."""
+    t = card["training"]
+    return ["## Licence", "",
+            f"{card['licence']['name']} ({card['licence']['url']}): {card['licence']['attribution']}.",
+            "", "## Training", "",
+            f"- recipe: zoo entry `{card['config']['name']}` ({card['n_params']:,} parameters)",
+            f"- command: `{t['command']}`", f"- data: {t['data']}", f"- split: {t['split']}"]
+
+
 def _markdown(card: Mapping) -> str:
     q = card["quality"]
     names = list(q["table"])
     lines = [f"# Preset `{card['name']}`", "", card.get("description", ""), "",
              "```bash", f"motionzoo generate --preset {card['name']} --seed walk.bvh --frames 1000 "
              f"--out walk.gif", "```", "",
-             "## Licence", "",
-             f"{card['licence']['name']} ({card['licence']['url']}): {card['licence']['attribution']}.",
-             "", "## Training", "",
-             f"- recipe: zoo entry `{card['config']['name']}` ({card['n_params']:,} parameters)",
-             f"- command: `{card['training']['command']}`",
-             f"- data: {card['training']['data']}",
-             f"- split: {card['training']['split']}",
+             *_licence_and_training(card),
              *([f"- held-out takes ({len(card['training']['held_out'])}, never trained on; "
                 f"card.json lists them under training.held_out, the training takes under "
                 f"training.train_files): "
@@ -280,13 +284,7 @@ def _classifier_markdown(card: Mapping) -> str:
              "```", "", "```bash",
              f"motionzoo evaluate --classifier {card['name']} ...   # recognition accuracy, FID, "
              f"diversity, multimodality", "```", "",
-             "## Licence", "",
-             f"{card['licence']['name']} ({card['licence']['url']}): {card['licence']['attribution']}.",
-             "", "## Training", "",
-             f"- recipe: zoo entry `{card['config']['name']}` ({card['n_params']:,} parameters)",
-             f"- command: `{card['training']['command']}`",
-             f"- data: {card['training']['data']}",
-             f"- split: {card['training']['split']}",
+             *_licence_and_training(card),
              "- labels: " + ", ".join(f"{f} ({len(v)} labels)"
                                       for f, v in card["labels"]["vocabularies"].items()),
              f"- weights: `{card['weights']['file']}`, {card['weights']['dtype']}, sha256 "
