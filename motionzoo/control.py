@@ -11,6 +11,11 @@ nearest path point and overwrites the frame's turning rate, clamped to ``max_tur
 it also sets the speed. The modified frame is both output and fed back, so the model's legs
 answer the commanded turn (the feet follow).
 
+A turn written into the root channels rotates the whole body about the pelvis, so a planted
+foot would slide sideways by its distance from the pelvis times the extra turn. With ``pivot``
+(the default) the follower turns the body about the planted foot instead: the frame's velocity
+gets the offset that keeps the lower foot where the model's own turn would have put it.
+
 Paths (:class:`RootPath`) are in cm, on the world ground axes ``(a, b)`` of the model's up axis
 (x and z for Y up), relative to the pelvis's ground position at the seed's last frame: ``(0, 0)``
 is where the character stands. A path shorter than 50 cm or longer than 100 km is refused as a
@@ -250,6 +255,38 @@ def _root_affine(representation: Any, normalizer: Any) -> tuple[np.ndarray, np.n
     return mean, scale
 
 
+def _feature_affine(representation: Any, normalizer: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """(mean, scale) (D,) of every feature, or None when only the root channels' are known."""
+    D = representation.n_features
+    if normalizer is None:
+        return np.zeros(D), np.ones(D)
+    if isinstance(normalizer, (tuple, list)):
+        mean, scale = (np.asarray(v, dtype=np.float64).reshape(-1) for v in normalizer)
+    else:
+        mean = np.asarray(normalizer.mean_, dtype=np.float64).reshape(-1)
+        scale = np.asarray(normalizer.scale_, dtype=np.float64).reshape(-1)
+    return (mean, scale) if mean.shape[0] == D else None
+
+
+def _foot_groups(representation: Any) -> list[list[int]] | None:
+    """Per leg, the kept-joint indices of its foot joints (ankle and toes), or None when the
+    rig's feet are not found by name (:func:`motionzoo.feet.find_feet`)."""
+    from motionzoo.feet import FootError, _descendants, find_feet
+
+    try:
+        feet = find_feet(representation.names, representation.parents)
+    except FootError:
+        return None
+    where = {j: i for i, j in enumerate(representation.kept)}
+    groups = []
+    for ankle in feet.ankles:
+        below = _descendants(feet.parents, int(ankle))
+        group = [where[int(j)] for j in feet.joints if below[int(j)] and int(j) in where]
+        if group:
+            groups.append(group)
+    return groups or None
+
+
 def seed_start(representation: Any, seed: Any) -> tuple[np.ndarray, np.ndarray]:
     """Pelvis ground position (N, 2) and facing (N,) at the last frame of global seed frames,
     in model units, as generation's decode continues from them.
@@ -287,6 +324,14 @@ class PathFollower:
     that walks sideways or backwards is steered by where it goes. With ``speed_cm_s`` the
     velocity is rescaled to it (its direction kept); without it the model keeps its own speed.
 
+    With ``pivot`` the turn is made about the planted foot: each leg's foot point is the mean
+    ground position of its foot joints (ankle and toes, found by name), the legs are weighted by
+    ``softmax(-height / 1.5 cm)`` of their lowest foot joint, and the velocity gets
+    ``R(model turn) f - R(written turn) f`` for that point ``f`` (the body's offset that keeps
+    it in place). The pivot needs the feet's features de-normalised: a fitted Normalizer (or
+    ``(mean, scale)`` of all features); given only the root channels' or on a rig whose feet
+    are not found by name, the turn stays about the pelvis.
+
     Args:
         path: the :class:`RootPath` (cm, relative to ``position``).
         representation: the model's ``LocalRepresentation`` (with facing: ``"local"``).
@@ -299,6 +344,7 @@ class PathFollower:
         max_turn: largest turning rate written (radians per frame; 0.1 is 172 deg/s at 30 fps).
         speed_cm_s: commanded ground speed (cm/s) or None to keep the model's.
         fps: frames per second; needed with ``speed_cm_s``.
+        pivot: turn about the planted foot rather than the pelvis (see above).
 
     Example:
         >>> pos, yaw = seed_start(rep, seed)                                 # doctest: +SKIP
@@ -311,7 +357,7 @@ class PathFollower:
     def __init__(self, path: RootPath, representation: Any, position: Any, yaw: Any, *,
                  normalizer: Any = None, cm_per_unit: float = 1.0, lookahead_cm: float = 60.0,
                  max_turn: float = 0.1, speed_cm_s: float | None = None,
-                 fps: float | None = None) -> None:
+                 fps: float | None = None, pivot: bool = True) -> None:
         if not isinstance(path, RootPath):
             raise PathError(f"PathFollower: path must be a RootPath (RootPath.from_waypoints, "
                             f"parse_path); found {type(path).__name__}")
@@ -350,6 +396,20 @@ class PathFollower:
         self.speed_cm_s, self.fps = speed_cm_s, fps
         self.mean, self.scale = _root_affine(representation, normalizer)
         self._col = 3 * len(representation.kept)
+        self.pivot = bool(pivot)
+        groups = _foot_groups(representation) if self.pivot else None
+        affine = _feature_affine(representation, normalizer) if groups else None
+        if groups is None or affine is None:
+            self._feet = None
+        else:   # the columns (a, b, up) of every foot joint, and the legs' averaging matrix
+            joints = sorted({j for g in groups for j in g})
+            axes = (representation._a, representation._b, representation._u)
+            cols = np.array([[3 * j + k for k in axes] for j in joints])          # (K, 3)
+            legs = np.zeros((len(groups), len(joints)))
+            for i, g in enumerate(groups):
+                legs[i, [joints.index(j) for j in g]] = 1.0 / len(g)
+            self._feet = {"cols": cols, "legs": legs, "mean": affine[0][cols], "scale": affine[1][cols],
+                          "sigma": 1.5 / self.cm_per_unit}
         self.arc0 = path.project(np.zeros((1, 2)))[1].repeat(len(yw))
         self._rows = slice(None)
         self._state: dict[str, torch.Tensor] | None = None
@@ -392,7 +452,23 @@ class PathFollower:
             "dir": torch.zeros(B, 2, dtype=torch.float64, device=device),   # recent local velocity
             "start": t(path._start), "seg": t(path._seg), "len": t(path._len), "cum": t(path._cum),
             "mean": t(self.mean), "scale": t(self.scale)}
+        if self._feet is not None:
+            self._state.update({"foot_" + k: t(v) for k, v in self._feet.items() if k != "cols"})
+            self._state["foot_cols"] = torch.as_tensor(self._feet["cols"], device=device)
         return self._state
+
+    def _pivot_point(self, st: dict, y: torch.Tensor) -> torch.Tensor:
+        """(B, 2) ground point (a, b) in the frame's facing, relative to the pelvis, of the
+        planted foot: the legs' foot points weighted by how low each leg is."""
+        K = st["foot_cols"].shape[0]
+        p = y[:, st["foot_cols"].reshape(-1)].double().reshape(-1, K, 3) * st["foot_scale"] \
+            + st["foot_mean"]                                                  # (B, K, 3)
+        legs = st["foot_legs"]                                                   # (L, K)
+        inf = torch.tensor(math.inf, dtype=p.dtype, device=p.device)
+        low = torch.where(legs > 0, p[:, None, :, 2], inf).amin(dim=-1)         # (B, L)
+        w = torch.softmax(-low / st["foot_sigma"], dim=-1)
+        point = torch.einsum("lk,bkc->blc", legs, p[..., :2])                  # (B, L, 2)
+        return (w[..., None] * point).sum(dim=1)
 
     def _point_at(self, st: dict, s: torch.Tensor) -> torch.Tensor:
         if self.path.loop:
@@ -466,7 +542,22 @@ class PathFollower:
         turn = torch.where(err.abs() > math.pi / 2, torch.sign(err) * self.max_turn, turn)
         turn = turn.clamp(-self.max_turn, self.max_turn)
         out[:, self._col + 2] = ((turn - mean[2]) / scale[2]).to(y.dtype)
-        st["yaw"] = yaw + read(self._col + 2)
+        written = read(self._col + 2)
+        if self._feet is not None:   # turn about the planted foot: shift the body to keep it
+            f = self._pivot_point(st, y)
+            own = raw[:, 2]
+
+            def rot(th):
+                c_, s_ = torch.cos(th), torch.sin(th)
+                return torch.stack([f[:, 0] * c_ + f[:, 1] * s_, -f[:, 0] * s_ + f[:, 1] * c_], dim=1)
+
+            d = rot(own) - rot(written)
+            out[:, self._col] = ((va + d[:, 0] - mean[0]) / scale[0]).to(y.dtype)
+            out[:, self._col + 1] = ((vb + d[:, 1] - mean[1]) / scale[1]).to(y.dtype)
+            va2, vb2 = read(self._col), read(self._col + 1)   # what is decoded, rounding included
+            st["pos"] = p = p - step + torch.stack([va2 * c + vb2 * s, -va2 * s + vb2 * c],
+                                                   dim=1) * self.cm_per_unit
+        st["yaw"] = yaw + written
         self._history.append(p)
         return out
 

@@ -135,6 +135,69 @@ def test_turns_are_clamped_to_max_turn():
     assert np.isclose(np.abs(raw[0, 0, -1]), 0.02, atol=1e-6)   # target behind: full turn
 
 
+FOOT_NAMES = ["Root", "Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot"]
+FOOT_PARENTS = [-1, 0, 1, 2, 3, 1, 5, 6]
+
+
+def _feet_seed(left_height, right_height, n=20):
+    """(1, n, 24) global Y-up frames walking +z, facing +z, the feet at the given heights."""
+    offsets = [(0, 36, 0), (4, 34, 0), (4, 18, 0), (12, left_height, 3), (-4, 34, 0), (-4, 18, 0),
+               (-10, right_height, -2)]
+    P = np.zeros((1, n, 8, 3))
+    P[:, :, 0] = [5.0, 0.0, -7.0]
+    P[0, :, 1:] = np.array(offsets, float)
+    P[0, :, 1:, 2] += 1.5 * np.arange(n)[:, None]
+    return P.reshape(1, n, 24)
+
+
+@pytest.mark.parametrize("planted", ["LeftFoot", "RightFoot"])
+def test_pivot_turns_the_body_about_the_planted_foot(planted):
+    rep = LocalRepresentation(FOOT_NAMES, FOOT_PARENTS)
+    heights = (1.0, 9.0) if planted == "LeftFoot" else (9.0, 1.0)
+    seed = _feet_seed(*heights)
+    feats, anchor = rep.encode(seed)
+    norm = _normalizer(rep, np.random.default_rng(1))
+    own = feats[:, -1].copy()
+    own[:, -3:] = [0.0, 1.5, 0.004]                        # the model: straight on, turning a little
+    y = torch.as_tensor(norm.transform(own), dtype=torch.float32)
+    pos, yaw = seed_start(rep, seed)
+    path = parse_path("0,0 0,40 -300,40")                 # a hard left ahead: the follower turns
+    j = FOOT_NAMES.index(planted)
+    other = FOOT_NAMES.index("RightFoot" if planted == "LeftFoot" else "LeftFoot")
+    feet = {}
+    for pivot in (True, False):
+        hook = PathFollower(path, rep, pos, yaw, normalizer=norm, cm_per_unit=CM, pivot=pivot)
+        written = np.asarray(norm.inverse_transform(hook(y).numpy()), np.float32)
+        assert abs(written[0, -1] - 0.004) > 0.05        # the turn was overwritten, by a lot
+        frames = {k: _RootCarry(rep, feats, anchor).decode(f[:, None])[0, 0].reshape(8, 3)
+                  for k, f in (("own", own.astype(np.float32)), ("written", written))}
+        feet[pivot] = frames
+        # the trajectory is what decode makes of the written frame
+        np.testing.assert_allclose(root_path_cm(frames["written"].reshape(1, 1, 24), rep, CM,
+                                                hook.origin)[0], hook.trajectory()[0], atol=1e-4)
+    # with the pivot the planted foot stays where the model's own turn put it (the raised one's
+    # weight is exp(-8 / (1.5 / 2.54)): 1e-6); about the pelvis it slides by its offset x turn
+    kept = feet[True]
+    np.testing.assert_allclose(kept["written"][j, [0, 2]], kept["own"][j, [0, 2]], atol=1e-3)
+    assert np.linalg.norm(kept["written"][other, [0, 2]] - kept["own"][other, [0, 2]]) > 1.0
+    slid = feet[False]
+    assert np.linalg.norm(slid["written"][j, [0, 2]] - slid["own"][j, [0, 2]]) > 1.0
+    np.testing.assert_allclose(slid["written"][1, [0, 2]], slid["own"][1, [0, 2]], atol=1e-4)
+
+
+def test_pivot_needs_the_feet_and_their_features():
+    rep = LocalRepresentation(FOOT_NAMES, FOOT_PARENTS)
+    seed = _feet_seed(1.0, 9.0)
+    pos, yaw = seed_start(rep, seed)
+    path = parse_path("0,0 0,300")
+    norm = _normalizer(rep, np.random.default_rng(1))
+    assert PathFollower(path, rep, pos, yaw, normalizer=norm)._feet is not None
+    # only the root channels' affine: the feet cannot be read, the turn stays about the pelvis
+    roots = (norm.mean_[-3:], norm.scale_[-3:])
+    assert PathFollower(path, rep, pos, yaw, normalizer=roots)._feet is None
+    assert PathFollower(path, _rep(), *seed_start(_rep(), _seed([[0.0, 0.0]], [0.0])))._feet is None
+
+
 # ------------------------------------------------------------------------ paths, geometry
 def test_distance_exact_values_on_a_polyline_and_a_loop():
     open_ = parse_path("0,0 100,0 100,100")
