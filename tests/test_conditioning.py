@@ -250,14 +250,14 @@ def test_sampling_a_conditioned_model_is_reproducible(trained, labelled):
 
 def test_the_recipe_samples_at_its_own_temperature_unless_told(trained, labelled):
     seed = prepare_seed(trained, str(labelled.files[0])).frames[None]
-    assert trained.zoo_config["generation"]["temperature"] == 0.4
+    assert trained.zoo_config["generation"]["temperature"] == 0.5
     default = motionzoo.generate(trained, seed, 10, labels=WALK_OLD, sample=True, random_state=1)
-    at_04 = motionzoo.generate(trained, seed, 10, labels=WALK_OLD, sample=True, random_state=1,
-                               temperature=0.4)
+    at_05 = motionzoo.generate(trained, seed, 10, labels=WALK_OLD, sample=True, random_state=1,
+                               temperature=0.5)
     at_1 = motionzoo.generate(trained, seed, 10, labels=WALK_OLD, sample=True, random_state=1,
                               temperature=1.0)
-    np.testing.assert_array_equal(default, at_04)
-    assert np.abs(at_1 - at_04).max() > 1e-3
+    np.testing.assert_array_equal(default, at_05)
+    assert np.abs(at_1 - at_05).max() > 1e-3
 
 
 def test_labels_for_a_plain_model_and_none_for_a_conditioned_one_are_refused(trained, labelled):
