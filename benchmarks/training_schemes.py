@@ -1,16 +1,24 @@
 """What each training scheme costs per training step, against plain teacher forcing.
 
 One ``train_on_batch`` of a sequence-target LSTM3 (``lstm3_long_small``'s size by default:
-3 x 256 units, 60-frame windows, batch 32, 66 features = Bandai-Namco's 22 joints in the local
+3 x 256 units, 60-frame windows, batch 64, 66 features = Bandai-Namco's 22 joints in the local
 representation) under each scheme of :mod:`motionzoo.models.schemes`. Rounds are interleaved
 and medians reported, with the ratio to teacher forcing measured in the same run.
 
 Teacher forcing and input noise run whole windows through the fast recurrent kernel; the
 feedback schemes (auto-conditioning, scheduled sampling below ratio 1) step the layers one
-frame at a time, because each input depends on the previous output.
+frame at a time, because each input depends on the previous output: one fused autograd node per
+layer and frame, the weight gradients formed once per unroll (``_feedback.FeedbackLSTM``). The
+row "per-op step" is the same auto-conditioning through ``MotionLSTM.step``'s autograd ops, the
+path before the fused step.
+
+The GEMM bound: the step's matmul FLOPs (forward, and twice that backward) at the rate of this
+machine's fastest per-frame GEMM (``_gemm.StepGemm``) at the layers' shapes
+(batch x (inputs + units) x 4 units), measured in the same run; printed with the ISA and the
+2048^3 peak.
 
 Run:
-    python benchmarks/training_schemes.py [--units 256] [--window 60] [--batch 32] [--rounds 5]
+    python benchmarks/training_schemes.py [--units 256] [--window 60] [--batch 64] [--rounds 5]
 """
 from __future__ import annotations
 
@@ -32,14 +40,59 @@ SCHEMES = {
                                        "teacher_forcing_end": 0.5},
     "auto-conditioning 5/5": {"scheme": "auto_conditioning", "ground_truth_frames": 5,
                               "condition_frames": 5},
+    "auto-conditioning 5/10 (the recipe's)": {"scheme": "auto_conditioning", "ground_truth_frames": 5,
+                                              "condition_frames": 10},
+    "auto-conditioning 5/10, per-op step": {"scheme": "auto_conditioning", "ground_truth_frames": 5,
+                                            "condition_frames": 10},
 }
+PER_OP = "auto-conditioning 5/10, per-op step"
+
+
+def _gemm_rate(m: int, k: int, n: int, reps: int = 200) -> float:
+    """GFLOP/s of this machine's per-frame GEMM path for (m, k) @ (k, n): best of 5 warm runs."""
+    import torch
+
+    from motionzoo.models.layers import _gemm
+
+    gemm = _gemm.StepGemm(torch.randn(k, n), m)
+    x = torch.randn(m, k)
+    for _ in range(10):
+        gemm(x)
+    best = float("inf")
+    for _ in range(5):
+        t = time.perf_counter()
+        for _ in range(reps):
+            gemm(x)
+        best = min(best, (time.perf_counter() - t) / reps)
+    return 2 * m * k * n / best / 1e9
+
+
+def _peak() -> float:
+    import torch
+
+    a = torch.randn(2048, 2048)
+    torch.mm(a, a)
+    best = min(_timed(lambda: torch.mm(a, a)) for _ in range(5))
+    return 2 * 2048 ** 3 / best / 1e9
+
+
+def _timed(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
+def _isa() -> str:
+    import torch
+
+    return torch.backends.cpu.get_cpu_capability()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--units", type=int, default=256)
     ap.add_argument("--window", type=int, default=60)
-    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--batch", type=int, default=64)
     ap.add_argument("--features", type=int, default=66)
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--steps", type=int, default=3, help="training steps timed per round")
@@ -56,6 +109,9 @@ def main() -> None:
         models[name] = motionzoo.build("lstm3_long_small", input_dim=args.features, units=args.units,
                                        window=args.window, bone_loss=0.0,
                                        **{"scheme": "teacher_forcing", **over})
+        if name == PER_OP:
+            for layer in models[name].recurrent_layers:
+                layer.feedback_unroll = lambda *_: None
         models[name].train_on_batch(x, y)       # warm-up
     times: dict[str, list[float]] = {n: [] for n in SCHEMES}
     for _ in range(args.rounds):
@@ -65,14 +121,29 @@ def main() -> None:
                 model.train_on_batch(x, y)
             times[name].append((time.perf_counter() - t) / args.steps)
     base = statistics.median(times["teacher forcing"])
-    print(f"LSTM3 {args.units} units, window {args.window}, batch {args.batch}, {args.features} "
-          f"features; median of {args.rounds} rounds x {args.steps} steps")
-    print("| scheme | s / step | x teacher forcing |")
-    print("|---|---:|---:|")
+    # the GEMM bound of one training step: forward matmuls once, backward twice
+    U, B, T = args.units, args.batch, args.window
+    model = models["teacher forcing"]
+    widths = [int(layer.cell.kernel.shape[0]) for layer in model.recurrent_layers]
+    flops = sum(2 * B * T * (F + U) * 4 * U for F in widths) * 3
+    rates = [_gemm_rate(B, F + U, 4 * U) for F in widths]
+    bound = sum(2 * B * T * (F + U) * 4 * U * 3 / (r * 1e9) for F, r in zip(widths, rates))
+    print(f"LSTM3 {U} units, window {T}, batch {B}, {args.features} features; median of "
+          f"{args.rounds} rounds x {args.steps} steps; ISA {_isa()}, {torch_threads()} threads, "
+          f"float32 peak {_peak():.0f} GFLOP/s (2048^3); per-frame GEMM "
+          + ", ".join(f"{B}x{F + U}x{4 * U} {r:.0f}" for F, r in zip(widths, rates))
+          + f" GFLOP/s; {flops / 1e9:.1f} GFLOP a step, GEMM bound {bound:.3f} s")
+    print("| scheme | s / step | x teacher forcing | of the GEMM bound |")
+    print("|---|---:|---:|---:|")
     for name in SCHEMES:
         med = statistics.median(times[name])
-        print(f"| {name} | {med:.3f} | {med / base:.2f} |")
+        print(f"| {name} | {med:.3f} | {med / base:.2f} | {bound / med:.0%} |")
 
+
+def torch_threads() -> int:
+    import torch
+
+    return torch.get_num_threads()
 
 if __name__ == "__main__":
     main()

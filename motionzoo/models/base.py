@@ -384,6 +384,11 @@ class MotionModel(keras.Model):
         batch, steps = int(inputs.shape[0]), int(inputs.shape[1])
         states = self.get_initial_state(batch)
         outputs, params, previous = [], [], None
+        # one fused autograd node per layer and frame, weight gradients formed once per unroll
+        unrolls = [getattr(layer, "feedback_unroll", lambda *_: None)(steps, batch)
+                   for layer in self.recurrent_layers]
+        if any(u is None for u in unrolls) or len(states) != 2 * len(unrolls):
+            unrolls = None
         for t in range(steps):
             frame = inputs[:, t]
             if t > 0:
@@ -395,7 +400,14 @@ class MotionModel(keras.Model):
                     frame = keras.ops.where(real, frame, previous)
             step_in = frame if condition is None else self._with_condition(
                 frame, condition if len(condition.shape) == 2 else condition[:, t])
-            h, states = self._step_layers(step_in, states, record_grad=True)
+            if unrolls is None:
+                h, states = self._step_layers(step_in, states, record_grad=True)
+            else:
+                h, new = keras.ops.cast(step_in, unrolls[0].weights.dtype), []
+                for k, unroll in enumerate(unrolls):
+                    h, c = unroll.step(h, states[2 * k], states[2 * k + 1])
+                    new += [h, c]
+                states = new
             previous, p = self._head_output(h, frame)
             outputs.append(previous)
             params.append(p)

@@ -240,6 +240,21 @@ class MotionLSTM(_FastRNNMixin, keras.layers.LSTM):
                                     or self._step_grad_enabled(x_t, (h, c))):
             return self._lstm_step(x_t, h, c, W, U)
 
+    def feedback_unroll(self, steps: int, batch: int):
+        """A :class:`._feedback.FeedbackLSTM` over this layer's weights for one training unroll
+        of ``steps`` frames of ``batch`` sequences that feeds predictions back (fused steps,
+        weight gradients formed once), or None where this layer's step is not the fused
+        kernel's arithmetic (not tanh, another gate, ``fast_path`` ``"keras"`` / ``"unbind"``,
+        or not built)."""
+        cell = self.cell
+        if (not self.built or self._gate not in K.GATES or cell.activation not in _TANHS
+                or self.fast_path in ("keras", "unbind")):
+            return None
+        from motionzoo.models.layers._feedback import FeedbackLSTM
+
+        return FeedbackLSTM(cell.kernel.value, cell.recurrent_kernel.value,
+                            cell.bias.value if cell.use_bias else None, self._gate, steps, batch)
+
     def _lstm_step(self, x_t, h, c, W, U):
         cell = self.cell
         z = torch.mm(x_t, W) if not cell.use_bias else torch.addmm(cell.bias.value, x_t, W)

@@ -1,0 +1,195 @@
+"""The fused LSTM step of feedback unrolls (auto-conditioning, scheduled sampling).
+
+Training schemes that feed predictions back step the layers one frame at a time. Through plain
+autograd each step's two ``addmm`` records two weight-gradient products per frame,
+``x_t^T dz_t`` and ``h_t^T dz_t``, GEMMs whose reduction is only the batch (64): on CPU they
+run far below the machine's GEMM rate and were most of an auto-conditioned step's time.
+
+:class:`FeedbackLSTM` is one layer's unroll: every :meth:`FeedbackLSTM.step` is one autograd
+node (:class:`_LSTMStep`, a hand-written forward and backward of the same float ops as
+``MotionLSTM.step``, ``[x_t, h_t] @ [W; U]`` as one GEMM) that returns the gradients of its
+inputs and of the states, and leaves ``([x_t, h_t], dz_t)`` in the unroll's store. The weight
+gradients are then formed once, after the last step's backward, as ``[dW; dU] = [X, H]^T dZ``
+and ``db = sum(dZ)`` over all steps (reduction ``T * B``) by :class:`_WeightGrads`, which
+autograd runs after every step because each step consumes its token.
+
+Supported: the cell activation tanh, gates ``sigmoid`` / ``hard_sigmoid_keras2``, float
+tensors on any device. A store serves one backward (like the sequence kernels).
+
+Example:
+    >>> import torch
+    >>> W = torch.randn(3, 16, requires_grad=True); U = torch.randn(4, 16, requires_grad=True)
+    >>> b = torch.zeros(16, requires_grad=True)
+    >>> unroll = FeedbackLSTM(W, U, b, "sigmoid", steps=5, batch=2)
+    >>> h = c = torch.zeros(2, 4)
+    >>> for t in range(5):
+    ...     h, c = unroll.step(torch.randn(2, 3), h, c)
+    >>> h.sum().backward(); W.grad.shape
+    torch.Size([3, 16])
+"""
+from __future__ import annotations
+
+import torch
+from torch.autograd.function import once_differentiable
+
+from motionzoo.models.layers import _gemm
+from motionzoo.models.layers._rnn_kernels import GATES, _consumed_error, _gate_, _gate_grad
+
+
+class _Store:
+    """What the steps of one unroll leave for the weight gradients: ``[x_t, h_t]`` and
+    ``dz_t`` in preallocated (T, B, .) buffers, written in place (no per-step copies to join)."""
+
+    def __init__(self) -> None:
+        self.xh: torch.Tensor | None = None
+        self.dz: torch.Tensor | None = None
+        self.steps = 0
+        self.consumed = False
+
+    def allocate(self, steps: int, batch: int, width: int, units: int, like: torch.Tensor) -> None:
+        self.xh = like.new_empty(steps, batch, width)
+        self.dz = like.new_zeros(steps, batch, 4 * units)   # a step whose backward never runs adds 0
+
+
+class _WeightGrads(torch.autograd.Function):
+    """Token source of an unroll: its backward forms the weight gradients of every step."""
+
+    @staticmethod
+    def forward(ctx, kernel, recurrent_kernel, bias, store):
+        ctx.store, ctx.has_bias, ctx.F = store, bias is not None, kernel.shape[0]
+        return kernel.new_zeros(())
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, _token):
+        s = ctx.store
+        if s.consumed:
+            raise _consumed_error()
+        s.consumed = True
+        needs = ctx.needs_input_grad
+        if not s.steps:
+            return None, None, None, None
+        T, B, W = s.xh[:s.steps].shape
+        dZ = s.dz[:s.steps].reshape(T * B, -1)
+        d_kernel = d_rec = None
+        if needs[0] or needs[1]:
+            d_w = torch.mm(s.xh[:s.steps].reshape(T * B, W).t(), dZ)   # (F + U, 4U): [dW; dU]
+            d_kernel = d_w[:ctx.F] if needs[0] else None
+            d_rec = d_w[ctx.F:] if needs[1] else None
+        d_bias = dZ.sum(0) if ctx.has_bias and needs[2] else None
+        s.xh = s.dz = None
+        return d_kernel, d_rec, d_bias, None
+
+
+class _LSTMStep(torch.autograd.Function):
+    """One LSTM step, Keras gate order (i, f, c, o): ``[x, h] @ [W; U] + b`` as one GEMM;
+    the weight gradients go to the unroll's store."""
+
+    @staticmethod
+    def forward(ctx, x, h, c, token, unroll):
+        U, s = unroll.units, unroll.store
+        t = s.steps
+        if s.xh is None or t >= s.xh.shape[0]:
+            raise RuntimeError(f"FeedbackLSTM: step {t + 1} of an unroll of {unroll.steps} steps")
+        s.steps += 1
+        F = x.shape[1]
+        xh = s.xh[t]
+        xh[:, :F].copy_(x)
+        xh[:, F:].copy_(h)
+        g = unroll.forward_gemm(xh)
+        if unroll.bias is not None:
+            g.add_(unroll.bias)
+        _gate_(g[:, :2 * U], unroll.gate)
+        _gate_(g[:, 3 * U:], unroll.gate)
+        g[:, 2 * U:3 * U].tanh_()
+        c_new = torch.mul(g[:, U:2 * U], c).addcmul_(g[:, :U], g[:, 2 * U:3 * U])
+        tc = torch.tanh(c_new)
+        h_new = g[:, 3 * U:] * tc
+        ctx.unroll, ctx.t = unroll, t
+        ctx.set_materialize_grads(False)
+        # xh lives in the store (read back by index: its buffer is written by later steps)
+        ctx.save_for_backward(c, g, tc)
+        return h_new, c_new
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, dh, dc):
+        c, g, tc = ctx.saved_tensors
+        unroll = ctx.unroll
+        if unroll.store.consumed:
+            raise _consumed_error()
+        gate, U = unroll.gate, unroll.units
+        i, f, cc, o = g[:, :U], g[:, U:2 * U], g[:, 2 * U:3 * U], g[:, 3 * U:]
+        dh = torch.zeros_like(tc) if dh is None else dh
+        od = torch.addcmul(o, o, tc * tc, value=-1.0)                # o (1 - tanh(c)^2)
+        dct = dh * od if dc is None else torch.addcmul(dc, dh, od)
+        dz = unroll.store.dz[ctx.t]                                    # written in place
+        torch.mul(dct, cc, out=dz[:, :U])
+        torch.mul(dct, c, out=dz[:, U:2 * U])
+        torch.mul(dct, i, out=dz[:, 2 * U:3 * U])
+        torch.mul(dh, tc, out=dz[:, 3 * U:])
+        if gate == "sigmoid":   # a (1 - a) on the gates, 1 - tanh^2 on the candidate: 4 passes
+            d = torch.addcmul(g, g, g, value=-1.0)
+            d[:, 2 * U:3 * U].add_(1.0).sub_(cc)
+        else:
+            d = torch.empty_like(g)
+            for part in (slice(0, 2 * U), slice(3 * U, 4 * U)):
+                d[:, part] = _gate_grad(g[:, part], gate)
+            torch.addcmul(torch.ones_like(cc), cc, cc, value=-1.0, out=d[:, 2 * U:3 * U])
+        dz.mul_(d)
+        needs = ctx.needs_input_grad
+        d_x = d_h = None
+        if needs[0] or needs[1]:
+            d_xh = unroll.backward_gemm(dz)                 # (B, F + U): [dx, dh]
+            F = d_xh.shape[1] - U
+            d_x = d_xh[:, :F] if needs[0] else None
+            d_h = d_xh[:, F:] if needs[1] else None
+        d_c = dct * f if needs[2] else None
+        d_token = dz.new_zeros(()) if needs[3] else None   # lets the token's backward run
+        return d_x, d_h, d_c, d_token, None
+
+
+class FeedbackLSTM:
+    """One LSTM layer's frame-by-frame unroll with fused steps and deferred weight gradients.
+
+    Args:
+        kernel: (F, 4U) input weights (Keras layout, gate order i, f, c, o).
+        recurrent_kernel: (U, 4U).
+        bias: (4U,) or None.
+        gate: ``"sigmoid"`` or ``"hard_sigmoid_keras2"``; the cell activation is tanh.
+        steps: the frames of the unroll (at most this many :meth:`step` calls).
+        batch: the sequences per frame.
+
+    The per-frame products run on the machine's GEMM path for their shape
+    (:class:`._gemm.StepGemm`, weights prepared once per unroll).
+
+    Example: see the module docstring.
+    """
+
+    def __init__(self, kernel: torch.Tensor, recurrent_kernel: torch.Tensor,
+                 bias: torch.Tensor | None, gate: str, steps: int, batch: int) -> None:
+        if gate not in GATES:
+            raise ValueError(f"FeedbackLSTM: gate must be one of {GATES}; found {gate!r}")
+        self.gate, self.units, self.steps = gate, int(recurrent_kernel.shape[0]), int(steps)
+        self.store = _Store()
+        self.token = _WeightGrads.apply(kernel, recurrent_kernel, bias, self.store)
+        # the steps see the weights without their autograd history: their gradients come
+        # from the token's backward, once
+        with torch.no_grad():
+            self.weights = torch.cat([kernel.detach(), recurrent_kernel.detach()], dim=0)
+        self.store.allocate(self.steps, int(batch), self.weights.shape[0], self.units, self.weights)
+        self.bias = None if bias is None else bias.detach()
+        self._forward = _gemm.StepGemm(self.weights, int(batch))
+        self._backward = None
+
+    def forward_gemm(self, xh: torch.Tensor) -> torch.Tensor:
+        return self._forward(xh)
+
+    def backward_gemm(self, dz: torch.Tensor) -> torch.Tensor:
+        if self._backward is None:
+            self._backward = _gemm.StepGemm(self.weights.t(), dz.shape[0])
+        return self._backward(dz)
+
+    def step(self, x: torch.Tensor, h: torch.Tensor, c: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(h_t, c_t)`` of one frame ``x`` (B, F) from the states ``h``, ``c`` (B, U)."""
+        return _LSTMStep.apply(x, h, c, self.token, self)

@@ -1,0 +1,103 @@
+"""The fused LSTM step of feedback unrolls (motionzoo.models.layers._feedback): the same
+outputs and gradients as the per-op autograd step it replaces, to float32 rounding."""
+from __future__ import annotations
+
+import keras
+import pytest
+import torch
+
+import motionzoo
+from motionzoo.models.layers._feedback import FeedbackLSTM
+
+
+def _reference_step(x, h, c, W, U, b, gate):
+    z = x @ W + h @ U + b
+    i, f, g, o = z.chunk(4, dim=1)
+    act = torch.sigmoid if gate == "sigmoid" else (lambda v: torch.clamp(0.2 * v + 0.5, 0.0, 1.0))
+    c = act(f) * c + act(i) * torch.tanh(g)
+    return act(o) * torch.tanh(c), c
+
+
+@pytest.mark.parametrize("gate", ["sigmoid", "hard_sigmoid_keras2"])
+def test_an_unroll_with_feedback_matches_autograd_in_float64(gate):
+    torch.manual_seed(0)
+    F, U, B, T = 5, 7, 3, 6
+    params = [torch.randn(F, 4 * U, dtype=torch.float64), torch.randn(U, 4 * U, dtype=torch.float64),
+              torch.randn(4 * U, dtype=torch.float64)]
+    head = torch.randn(U, F, dtype=torch.float64)
+    frames = torch.randn(T, B, F, dtype=torch.float64)
+    grads, outs = [], []
+    for fused in (True, False):
+        W, Uk, b = (p.clone().requires_grad_(True) for p in params)
+        x0 = frames.clone().requires_grad_(True)
+        unroll = FeedbackLSTM(W, Uk, b, gate, steps=T, batch=B) if fused else None
+        h = c = torch.zeros(B, U, dtype=torch.float64)
+        prev, ys = None, []
+        for t in range(T):
+            x = x0[t] if t % 3 == 0 else prev          # frames fed back, as auto-conditioning
+            h, c = unroll.step(x, h, c) if fused else _reference_step(x, h, c, W, Uk, b, gate)
+            prev = torch.tanh(h @ head)
+            ys.append(prev)
+        y = torch.stack(ys)
+        (y * torch.linspace(-1, 2, y.numel(), dtype=torch.float64).view_as(y)).sum().backward()
+        outs.append(y.detach())
+        grads.append([W.grad, Uk.grad, b.grad, x0.grad])
+    torch.testing.assert_close(outs[0], outs[1], rtol=1e-12, atol=1e-12)
+    for g_fused, g_ref in zip(*grads):
+        torch.testing.assert_close(g_fused, g_ref, rtol=1e-10, atol=1e-12)
+    assert float(grads[0][0].abs().sum()) > 0
+
+
+def _ac_model(units=16, **over):
+    return motionzoo.build("lstm3_long_small", input_dim=9, units=units, window=10, bone_loss=0.0,
+                           ground_truth_frames=2, condition_frames=3, **over)
+
+
+def _loss_and_grads(model, x, y):
+    for w in model.trainable_weights:
+        w.value.grad = None
+    out = model(x, training=True)
+    loss = keras.ops.mean((out - y) ** 2)
+    loss.backward()
+    return out.detach(), [w.value.grad.clone() for w in model.trainable_weights]
+
+
+@pytest.mark.parametrize("gates", [{}, {"recurrent_activation": "hard_sigmoid_keras2"}])
+def test_auto_conditioning_steps_agree_with_the_per_op_step(gates):
+    keras.utils.set_random_seed(3)
+    model = _ac_model(**gates)
+    x, y = torch.randn(4, 10, 9), torch.randn(4, 10, 9)
+    assert all(layer.feedback_unroll(10, 4) is not None for layer in model.recurrent_layers)
+    fused = _loss_and_grads(model, x, y)
+    for layer in model.recurrent_layers:       # the per-op autograd step of MotionLSTM.step
+        layer.feedback_unroll = lambda *_: None
+    plain = _loss_and_grads(model, x, y)
+    torch.testing.assert_close(fused[0], plain[0], rtol=1e-5, atol=1e-6)
+    assert len(fused[1]) == len(plain[1]) == len(model.trainable_weights)
+    for a, b in zip(fused[1], plain[1]):
+        torch.testing.assert_close(a, b, rtol=2e-4, atol=1e-6)
+
+
+def test_an_unroll_serves_one_backward_and_counts_its_steps():
+    W, U = torch.randn(3, 8, requires_grad=True), torch.randn(2, 8, requires_grad=True)
+    unroll = FeedbackLSTM(W, U, None, "sigmoid", steps=2, batch=1)
+    h = c = torch.zeros(1, 2)
+    for _ in range(2):
+        h, c = unroll.step(torch.randn(1, 3), h, c)
+    with pytest.raises(RuntimeError, match="step 3 of an unroll of 2 steps"):
+        unroll.step(torch.randn(1, 3), h, c)
+    h.sum().backward(retain_graph=True)
+    assert W.grad is not None and U.grad is not None
+    with pytest.raises(RuntimeError, match="backward was already run"):
+        h.sum().backward()
+    with pytest.raises(ValueError, match="gate must be one of"):
+        FeedbackLSTM(W, U, None, "relu", steps=2, batch=1)
+
+
+def test_layers_outside_the_kernel_keep_the_per_op_step():
+    keras.utils.set_random_seed(4)
+    model = _ac_model()
+    model(torch.randn(2, 10, 9), training=True)
+    for layer in model.recurrent_layers:
+        layer.fast_path = "keras"
+    assert all(layer.feedback_unroll(10, 2) is None for layer in model.recurrent_layers)
