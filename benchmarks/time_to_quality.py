@@ -19,6 +19,8 @@ figures of the training history against wall time) in ``--out``. The machine's I
 
 Run (the training needs the cores alone):
     python benchmarks/time_to_quality.py --minutes 15 --out runs/time_to_quality
+    python benchmarks/time_to_quality.py --minutes 7.5 --quality-frames 400 --quality-seeds 64 \
+        --out runs/time_to_quality_half     # half the time, a monitor with the card's 400 frames
 """
 from __future__ import annotations
 
@@ -78,6 +80,10 @@ def main() -> None:
     ap.add_argument("--n-seeds", type=int, default=128)
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--reuse", action="store_true", help="score the epochs of a finished run")
+    ap.add_argument("--quality-frames", type=int, default=200,
+                    help="frames the run's validation monitor generates per seed (the preset's: 200)")
+    ap.add_argument("--quality-seeds", type=int, default=32,
+                    help="validation seeds of the run's monitor (the preset's: 32)")
     args = ap.parse_args()
     print(f"[time_to_quality] ISA {torch.backends.cpu.get_cpu_capability()}, "
           f"{torch.get_num_threads()} threads", flush=True)
@@ -86,8 +92,9 @@ def main() -> None:
     if not (args.reuse and (folder / "times.json").is_file()):
         saver = EpochWeights(folder)
         train_run(ENTRY, directory, data=train_files, epochs=10_000, patience=10_000, seed=args.seed,
-                  time_budget=args.minutes * 60, val=0.1, test=0, by="file", quality_frames=200,
-                  quality_seeds=32, verbose=2, cm_per_unit=1.0, callbacks=[saver], overwrite=True)
+                  time_budget=args.minutes * 60, val=0.1, test=0, by="file",
+                  quality_frames=args.quality_frames, quality_seeds=args.quality_seeds, verbose=2,
+                  cm_per_unit=1.0, callbacks=[saver], overwrite=True)
     times = {int(k): v for k, v in json.loads((folder / "times.json").read_text()).items()}
     run = load_run(directory)
     model = run.model
@@ -121,8 +128,10 @@ def main() -> None:
     state = json.loads((directory / "state.json").read_text())
     kept = next((r for r in rows if r["epoch"] == state.get("kept_epoch")), None)
     if kept is not None:
-        print(f"[time_to_quality] the run keeps epoch {kept['epoch']} (its validation monitor) at "
-              f"{kept['minutes']:.1f} min: " + ", ".join(f"{c} {kept[c]:.3f}" for c in COLUMNS))
+        print(f"[time_to_quality] the run keeps epoch {kept['epoch']} (its validation monitor, "
+              f"{args.quality_seeds} seeds x {args.quality_frames} frames) at {kept['minutes']:.1f} min: "
+              + ", ".join(f"{c} {kept[c]:.3f}" for c in COLUMNS) + "; meets issue 20's figures: "
+              f"{_meets(kept, ISSUE_TARGETS)}, the card's: {_meets(kept, card_targets)}")
     result = {"entry": ENTRY, "minutes": args.minutes, "isa": torch.backends.cpu.get_cpu_capability(),
               "rows": rows, "first": first, "meeting": meeting, "kept": kept,
               "targets": {"issue": ISSUE_TARGETS, "card": card_targets, "retention_max": RETENTION_MAX}}
