@@ -65,6 +65,23 @@ def test_quality_settings_are_recorded_and_resume_uses_them(run_copy, monkeypatc
     assert seen == [(10, 2)]   # the run's own, not the defaults (60, 8)
 
 
+def test_the_monitor_shortens_the_real_continuation_before_it_drops_seeds():
+    from motionzoo.bvh import Skeleton
+    from motionzoo.data import MotionSequence
+
+    rng = np.random.default_rng(0)
+    # 3 windows (all in the long take) have 400 frames after them, 88 + 9 * 6 have 60
+    takes = [rng.normal(size=(n, 6)).astype("float32") for n in [420] + [90] * 9]
+    val = MotionSequence(takes, window=10, step=4, batch_size=4, shuffle=False,
+                         skeleton=Skeleton(["a", "b"], [-1, 0], [[0, 0, 0], [0, 1, 0]],
+                                           [("Xposition", "Yposition", "Zposition"), ("Zrotation",)]))
+    assert (val.seed_count(400), val.seed_count(60)) == (3, 88 + 9 * 6)
+    quality = run_train._motion_quality(val, 400, 16)
+    assert (quality.truth_frames, len(quality._seeds.data.seed)) == (60, 16)
+    quality = run_train._motion_quality(val, 400, 3)   # 400 frames of truth give all 3 seeds
+    assert (quality.truth_frames, len(quality._seeds.data.seed)) == (400, 3)
+
+
 def test_resume_refuses_other_quality_settings_naming_them(run_copy, capsys):
     with pytest.raises(RunError) as info:
         train_run("lstm1_small", run_copy, resume=True, epochs=4, quality_seeds=8, quality_frames=60,

@@ -529,6 +529,19 @@ class MotionSequence(keras.utils.PyDataset):
             subtract_origin_inplace(truth, origin)
         return seed, truth
 
+    def seed_count(self, n_frames: int) -> int:
+        """How many windows are followed by ``n_frames`` frames of their file: the most seeds
+        :meth:`seeds` can return for that continuation.
+
+        Example:
+            >>> ds.seed_count(400)                                                  # doctest: +SKIP
+            5
+        """
+        if int(n_frames) < 1:
+            raise ValueError(f"n_frames must be >= 1; got {n_frames}")
+        lengths = self._store.lengths
+        return int(np.count_nonzero(self._start + self.window + int(n_frames) <= lengths[self._file_idx]))
+
     def _seed_pick(self, n_seeds: int, n_frames: int, warn: bool = False) -> np.ndarray:
         """Indices of the windows :meth:`seeds` returns, in its order."""
         n_seeds, n_frames = int(n_seeds), int(n_frames)

@@ -232,14 +232,20 @@ def _joint_map_config(joint_map: Any) -> Any:
 
 
 def _motion_quality(val_ds, n_frames: int, n_seeds: int):
-    """MotionQuality on the validation windows, with a shorter real continuation when the
-    validation takes are too short for ``n_frames`` of it; None when even that is impossible."""
+    """MotionQuality on the validation windows, None when no window can seed it.
+
+    The real continuation after each seed (for the error columns) is ``n_frames`` long where the
+    validation takes give ``n_seeds`` windows with that much after them, else 60 or 30 frames:
+    retention needs no truth, and a monitor of a few seeds keeps epochs by noise (400 frames
+    after a window leave 5 of 64 seeds on dataset 1's validation takes)."""
     from motionzoo.callbacks import MotionQuality
 
     if val_ds is None or not val_ds.n_windows or n_seeds <= 0:
         return None
+    truths = list(dict.fromkeys(min(n_frames, t) for t in (n_frames, 60, 30)))
+    seeds = {t: min(val_ds.seed_count(t), n_seeds) for t in truths}
     error = None
-    for truth in dict.fromkeys((n_frames, min(n_frames, 30))):
+    for truth in sorted(truths, key=lambda t: -seeds[t]):   # stable: the longest of the most seeds
         try:
             quality = MotionQuality(val_ds, n_frames=n_frames, n_seeds=n_seeds, truth_frames=truth)
             quality._prepare()   # draws the seeds now: fails here, not mid-training
