@@ -21,6 +21,7 @@ Run (the training needs the cores alone):
     python benchmarks/time_to_quality.py --minutes 15 --out runs/time_to_quality
     python benchmarks/time_to_quality.py --minutes 7.5 --quality-frames 400 --quality-seeds 64 \
         --out runs/time_to_quality_half     # half the time, a monitor with the card's 400 frames
+    python benchmarks/time_to_quality.py --reuse --average 4 --out runs/time_to_quality_half
 """
 from __future__ import annotations
 
@@ -80,6 +81,9 @@ def main() -> None:
     ap.add_argument("--n-seeds", type=int, default=128)
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--reuse", action="store_true", help="score the epochs of a finished run")
+    ap.add_argument("--average", type=int, default=0,
+                    help="also score the mean weights of this many consecutive epochs (ending at "
+                         "every second epoch from twice this many)")
     ap.add_argument("--quality-frames", type=int, default=200,
                     help="frames the run's validation monitor generates per seed (the preset's: 200)")
     ap.add_argument("--quality-seeds", type=int, default=32,
@@ -132,12 +136,36 @@ def main() -> None:
               f"{args.quality_seeds} seeds x {args.quality_frames} frames) at {kept['minutes']:.1f} min: "
               + ", ".join(f"{c} {kept[c]:.3f}" for c in COLUMNS) + "; meets issue 20's figures: "
               f"{_meets(kept, ISSUE_TARGETS)}, the card's: {_meets(kept, card_targets)}")
+    averaged = _averages(model, folder, sorted(times), args.average, test, args) if args.average else []
     result = {"entry": ENTRY, "minutes": args.minutes, "isa": torch.backends.cpu.get_cpu_capability(),
-              "rows": rows, "first": first, "meeting": meeting, "kept": kept,
+              "rows": rows, "first": first, "meeting": meeting, "kept": kept, "averaged": averaged,
               "targets": {"issue": ISSUE_TARGETS, "card": card_targets, "retention_max": RETENTION_MAX}}
     (args.out / "time_to_quality.json").write_text(json.dumps(result, indent=1))
     _plot(rows, directory / "history.csv", times, args.out / "time_to_quality.png", card_targets)
     print(f"[time_to_quality] written {args.out / 'time_to_quality.json'} and time_to_quality.png")
+
+
+def _averages(model, folder: Path, epochs: list[int], k: int, test, args) -> list[dict]:
+    """Scores of the mean weights of ``k`` consecutive epochs (weight averaging, as an EMA of
+    the weights would give), ending at every second epoch from ``2k``."""
+    import numpy as np
+
+    def weights(epoch):
+        model.load_weights(folder / f"epoch_{epoch:03d}.weights.h5")
+        return [v.numpy().copy() for v in model.weights]
+
+    out = []
+    for end in range(2 * k, epochs[-1] + 1, 2):
+        span = [weights(e) for e in range(end - k + 1, end + 1)]
+        for i, v in enumerate(model.weights):
+            v.assign(np.mean([w[i] for w in span], axis=0))
+        report = evaluate_models({ENTRY: model}, test, n_frames=args.frames, truth_frames=TRUTH_FRAMES,
+                                 n_seeds=args.n_seeds, mode="stateful", verbose=0)
+        row = {"epochs": [end - k + 1, end], **{c: float(report.table[ENTRY][c]) for c in COLUMNS}}
+        out.append(row)
+        print(f"[time_to_quality] mean weights of epochs {end - k + 1}-{end}: "
+              + ", ".join(f"{c} {row[c]:.3f}" for c in COLUMNS), flush=True)
+    return out
 
 
 def _plot(rows, history_csv: Path, times: dict, path: Path, card_targets: dict) -> None:
