@@ -195,3 +195,26 @@ def test_cli_generate_with_a_preset_needs_no_data(tmp_path, capsys):
     assert main(["generate", str(tmp_path), "--frames", "5", "--out", str(target)]) == 1
     err = capsys.readouterr().err
     assert "--seed FILE.bvh is needed" in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_the_conditioned_preset_takes_labels_with_no_data(tmp_path, capsys):
+    gif = tmp_path / "proud.gif"
+    assert main(["generate", "--preset", "lstm3_long_small_cond", "--label", "content=walk-left",
+                 "--label", "style=proud", "--frames", "12", "--out", str(gif)]) == 0
+    assert gif.read_bytes()[:6] == b"GIF89a"
+
+    def positions(*labels):
+        out = tmp_path / "x.npz"
+        flags = [a for label in labels for a in ("--label", label)]
+        assert main(["generate", "--preset", "lstm3_long_small_cond", *flags, "--frames", "30",
+                     "--out", str(out)]) == 0
+        return np.load(out)["positions"]
+
+    walk, bow = positions("content=walk", "style=old"), positions("content=bow", "style=old")
+    assert walk.shape == bow.shape and walk.shape[0] == 60 + 30
+    np.testing.assert_array_equal(walk[:60], bow[:60])          # the same seed clip
+    assert np.abs(walk[60:] - bow[60:]).max() > 1.0             # cm: the labels change the motion
+    capsys.readouterr()
+    assert main(["generate", "--preset", "lstm3_long_small_cond", "--label", "content=jump",
+                 "--label", "style=old", "--out", str(gif)]) == 1
+    assert "unknown content label 'jump'" in capsys.readouterr().err
