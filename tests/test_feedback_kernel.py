@@ -19,7 +19,8 @@ def _reference_step(x, h, c, W, U, b, gate):
 
 
 @pytest.mark.parametrize("gate", ["sigmoid", "hard_sigmoid_keras2"])
-def test_an_unroll_with_feedback_matches_autograd_in_float64(gate):
+@pytest.mark.parametrize("scored", [6, 4])   # 4: the last two steps' backward never runs
+def test_an_unroll_with_feedback_matches_autograd_in_float64(gate, scored):
     torch.manual_seed(0)
     F, U, B, T = 5, 7, 3, 6
     params = [torch.randn(F, 4 * U, dtype=torch.float64), torch.randn(U, 4 * U, dtype=torch.float64),
@@ -31,6 +32,8 @@ def test_an_unroll_with_feedback_matches_autograd_in_float64(gate):
         W, Uk, b = (p.clone().requires_grad_(True) for p in params)
         x0 = frames.clone().requires_grad_(True)
         unroll = FeedbackLSTM(W, Uk, b, gate, steps=T, batch=B) if fused else None
+        if fused:   # the store is not zeroed: what a step never writes must not reach the gradients
+            unroll.store.dz.fill_(float("nan"))
         h = c = torch.zeros(B, U, dtype=torch.float64)
         prev, ys = None, []
         for t in range(T):
@@ -38,7 +41,7 @@ def test_an_unroll_with_feedback_matches_autograd_in_float64(gate):
             h, c = unroll.step(x, h, c) if fused else _reference_step(x, h, c, W, Uk, b, gate)
             prev = torch.tanh(h @ head)
             ys.append(prev)
-        y = torch.stack(ys)
+        y = torch.stack(ys[:scored])
         (y * torch.linspace(-1, 2, y.numel(), dtype=torch.float64).view_as(y)).sum().backward()
         outs.append(y.detach())
         grads.append([W.grad, Uk.grad, b.grad, x0.grad])

@@ -13,8 +13,10 @@ gradients are then formed once, after the last step's backward, as ``[dW; dU] = 
 and ``db = sum(dZ)`` over all steps (reduction ``T * B``) by :class:`_WeightGrads`, which
 autograd runs after every step because each step consumes its token.
 
-Supported: the cell activation tanh, gates ``sigmoid`` / ``hard_sigmoid_keras2``, float
-tensors on any device. A store serves one backward (like the sequence kernels).
+Inside an unroll the gate columns are ordered (i, f, o, c) rather than Keras's (i, f, c, o), so
+the three gates are one activation call and the candidate one tanh; the weight gradients are
+put back in Keras's order. Supported: the cell activation tanh, gates ``sigmoid`` /
+``hard_sigmoid_keras2``, float tensors on any device. A store serves one backward (like the sequence kernels).
 
 Example:
     >>> import torch
@@ -36,6 +38,13 @@ from motionzoo.models.layers import _gemm
 from motionzoo.models.layers._rnn_kernels import GATES, _consumed_error, _gate_, _gate_grad
 
 
+def _swap_last_gates(m: torch.Tensor) -> torch.Tensor:
+    """Gate columns (i, f, c, o) -> (i, f, o, c) along the last axis, and back (an involution;
+    block copies: advanced indexing costs several times more)."""
+    q = m.shape[-1] // 4
+    return torch.cat([m[..., :2 * q], m[..., 3 * q:], m[..., 2 * q:3 * q]], dim=-1)
+
+
 class _Store:
     """What the steps of one unroll leave for the weight gradients: ``[x_t, h_t]`` and
     ``dz_t`` in preallocated (T, B, .) buffers, written in place (no per-step copies to join)."""
@@ -45,10 +54,19 @@ class _Store:
         self.dz: torch.Tensor | None = None
         self.steps = 0
         self.consumed = False
+        self.ran: list[bool] = []   # whose backward wrote its dz_t
 
     def allocate(self, steps: int, batch: int, width: int, units: int, like: torch.Tensor) -> None:
         self.xh = like.new_empty(steps, batch, width)
-        self.dz = like.new_zeros(steps, batch, 4 * units)   # a step whose backward never runs adds 0
+        self.dz = like.new_empty(steps, batch, 4 * units)
+        self.ran = [False] * steps
+
+    def finished_dz(self) -> torch.Tensor:
+        """The steps' dz, zero for a step whose backward never ran (it adds nothing)."""
+        for t in range(self.steps):
+            if not self.ran[t]:
+                self.dz[t].zero_()
+        return self.dz[:self.steps]
 
 
 class _WeightGrads(torch.autograd.Function):
@@ -70,19 +88,20 @@ class _WeightGrads(torch.autograd.Function):
         if not s.steps:
             return None, None, None, None
         T, B, W = s.xh[:s.steps].shape
-        dZ = s.dz[:s.steps].reshape(T * B, -1)
+        dZ = s.finished_dz().reshape(T * B, -1)
         d_kernel = d_rec = None
         if needs[0] or needs[1]:
-            d_w = torch.mm(s.xh[:s.steps].reshape(T * B, W).t(), dZ)   # (F + U, 4U): [dW; dU]
+            # (F + U, 4U): [dW; dU], its columns back in Keras's gate order
+            d_w = _swap_last_gates(torch.mm(s.xh[:s.steps].reshape(T * B, W).t(), dZ))
             d_kernel = d_w[:ctx.F] if needs[0] else None
             d_rec = d_w[ctx.F:] if needs[1] else None
-        d_bias = dZ.sum(0) if ctx.has_bias and needs[2] else None
+        d_bias = _swap_last_gates(dZ.sum(0)) if ctx.has_bias and needs[2] else None
         s.xh = s.dz = None
         return d_kernel, d_rec, d_bias, None
 
 
 class _LSTMStep(torch.autograd.Function):
-    """One LSTM step, Keras gate order (i, f, c, o): ``[x, h] @ [W; U] + b`` as one GEMM;
+    """One LSTM step, gate columns (i, f, o, c): ``[x, h] @ [W; U] + b`` as one GEMM;
     the weight gradients go to the unroll's store."""
 
     @staticmethod
@@ -99,12 +118,11 @@ class _LSTMStep(torch.autograd.Function):
         g = unroll.forward_gemm(xh)
         if unroll.bias is not None:
             g.add_(unroll.bias)
-        _gate_(g[:, :2 * U], unroll.gate)
-        _gate_(g[:, 3 * U:], unroll.gate)
-        g[:, 2 * U:3 * U].tanh_()
-        c_new = torch.mul(g[:, U:2 * U], c).addcmul_(g[:, :U], g[:, 2 * U:3 * U])
+        _gate_(g[:, :3 * U], unroll.gate)                 # i, f, o
+        g[:, 3 * U:].tanh_()                              # the candidate
+        c_new = torch.mul(g[:, U:2 * U], c).addcmul_(g[:, :U], g[:, 3 * U:])
         tc = torch.tanh(c_new)
-        h_new = g[:, 3 * U:] * tc
+        h_new = g[:, 2 * U:3 * U] * tc
         ctx.unroll, ctx.t = unroll, t
         ctx.set_materialize_grads(False)
         # xh lives in the store (read back by index: its buffer is written by later steps)
@@ -119,23 +137,23 @@ class _LSTMStep(torch.autograd.Function):
         if unroll.store.consumed:
             raise _consumed_error()
         gate, U = unroll.gate, unroll.units
-        i, f, cc, o = g[:, :U], g[:, U:2 * U], g[:, 2 * U:3 * U], g[:, 3 * U:]
+        i, f, o, cc = g[:, :U], g[:, U:2 * U], g[:, 2 * U:3 * U], g[:, 3 * U:]
         dh = torch.zeros_like(tc) if dh is None else dh
         od = torch.addcmul(o, o, tc * tc, value=-1.0)                # o (1 - tanh(c)^2)
         dct = dh * od if dc is None else torch.addcmul(dc, dh, od)
         dz = unroll.store.dz[ctx.t]                                    # written in place
+        unroll.store.ran[ctx.t] = True
         torch.mul(dct, cc, out=dz[:, :U])
         torch.mul(dct, c, out=dz[:, U:2 * U])
-        torch.mul(dct, i, out=dz[:, 2 * U:3 * U])
-        torch.mul(dh, tc, out=dz[:, 3 * U:])
+        torch.mul(dh, tc, out=dz[:, 2 * U:3 * U])
+        torch.mul(dct, i, out=dz[:, 3 * U:])
         if gate == "sigmoid":   # a (1 - a) on the gates, 1 - tanh^2 on the candidate: 4 passes
             d = torch.addcmul(g, g, g, value=-1.0)
-            d[:, 2 * U:3 * U].add_(1.0).sub_(cc)
+            d[:, 3 * U:].add_(1.0).sub_(cc)
         else:
             d = torch.empty_like(g)
-            for part in (slice(0, 2 * U), slice(3 * U, 4 * U)):
-                d[:, part] = _gate_grad(g[:, part], gate)
-            torch.addcmul(torch.ones_like(cc), cc, cc, value=-1.0, out=d[:, 2 * U:3 * U])
+            d[:, :3 * U] = _gate_grad(g[:, :3 * U], gate)
+            torch.addcmul(torch.ones_like(cc), cc, cc, value=-1.0, out=d[:, 3 * U:])
         dz.mul_(d)
         needs = ctx.needs_input_grad
         d_x = d_h = None
@@ -176,9 +194,9 @@ class FeedbackLSTM:
         # the steps see the weights without their autograd history: their gradients come
         # from the token's backward, once
         with torch.no_grad():
-            self.weights = torch.cat([kernel.detach(), recurrent_kernel.detach()], dim=0)
+            self.weights = _swap_last_gates(torch.cat([kernel.detach(), recurrent_kernel.detach()], dim=0))
         self.store.allocate(self.steps, int(batch), self.weights.shape[0], self.units, self.weights)
-        self.bias = None if bias is None else bias.detach()
+        self.bias = None if bias is None else _swap_last_gates(bias.detach())
         self._forward = _gemm.StepGemm(self.weights, int(batch))
         self._backward = None
 
