@@ -15,6 +15,10 @@ Figures printed:
   ``FrameStepper`` (what ``generate`` uses) and ``MotionModel.step`` are timed per frame after
   the seed, as a percentage of that bound (target >= 75%); the GEMM path each layer's step
   took (this machine's choice, ``motionzoo.models.layers._gemm``) and the ISA are printed.
+- the same-shape GEMM bound: the stepper's own per-layer products (B x (F + U) x 4U on the
+  chosen paths, every layer's weights in turn, as a frame streams them) timed alone; at 32
+  sequences these products run far below the 2048^3 peak (the weights, 4 bytes x (F + U) x 4U
+  per layer, are read once per frame for 32 rows), so this is what a step can approach.
 
 Run:
     python benchmarks/generation.py [--rounds 3] [--window-frames 2] [--stateful-frames 400] [--long 10000]
@@ -125,17 +129,41 @@ def main() -> None:
         finally:
             synthesis.FrameStepper.from_model = slow_from_model
     fast, slow = b / med(t_fast), b / med(t_keras)
+    gemm_s = gemm_seconds_per_frame(model, b)
     print(f"matmul peak (2048^2 float32 mm, best after warm-up, same run): {peak:.0f} GFLOP/s; "
           f"one frame of {b} sequences = {flops / 1e9:.2f} GFLOP -> bound {bound:.0f} frames/s")
     print(f"per frame after the seed: FrameStepper {fast:.0f} frames/s ({100 * fast / bound:.0f}% of the "
           f"bound; target >= 75%), MotionModel.step {slow:.0f} frames/s ({100 * slow / bound:.0f}%); "
           f"stepper / step {fast / slow:.2f}x")
+    if gemm_s is not None:
+        same = b / gemm_s
+        print(f"same-shape GEMM bound (the stepper's own products alone, {gemm_s * 1e3:.2f} ms a frame): "
+              f"{same:.0f} frames/s = {100 * same / bound:.0f}% of the peak bound; FrameStepper "
+              f"{100 * fast / same:.0f}% of it")
     if args.long:
         t = _time(lambda: generate(model, seed, args.long, mode="stateful", verbose=0))
         out = generate(model, seed[:2], 8, mode="stateful", verbose=0)
         print(f"long generation: {args.long} frames x {b} sequences in {t:.1f} s = {b * args.long / t:.0f} "
               f"frames/s, seed pass included ({100 * b * args.long / t / bound:.0f}% of the bound); "
               f"finite: {bool(np.isfinite(out).all())}")
+
+
+def gemm_seconds_per_frame(model, batch: int, frames: int = 20, reps: int = 5) -> float | None:
+    """Seconds of one frame's recurrent products alone, on the stepper's chosen paths: the
+    best of ``reps`` runs of ``frames`` frames, each frame every layer in turn. None without a
+    stepper."""
+    stepper = synthesis.FrameStepper.from_model(model, batch)
+    if stepper is None:
+        return None
+    layers = [layer for layer in stepper.layers if hasattr(layer, "linear")]
+
+    def run():
+        for _ in range(frames):
+            for layer in layers:
+                layer.linear(layer.xh, layer.z)
+
+    run()
+    return min(_time(run) for _ in range(reps)) / frames
 
 
 def _per_frame(model, seed, n: int) -> float:
