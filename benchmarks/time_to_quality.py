@@ -22,6 +22,7 @@ Run (the training needs the cores alone):
     python benchmarks/time_to_quality.py --minutes 7.5 --quality-frames 400 --quality-seeds 64 \
         --out runs/time_to_quality_half     # half the time, a monitor with the card's 400 frames
     python benchmarks/time_to_quality.py --reuse --average 4 --out runs/time_to_quality_half
+    python benchmarks/time_to_quality.py --minutes 15 --units 384 --out runs/time_to_quality_384
 """
 from __future__ import annotations
 
@@ -81,6 +82,8 @@ def main() -> None:
     ap.add_argument("--n-seeds", type=int, default=128)
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--reuse", action="store_true", help="score the epochs of a finished run")
+    ap.add_argument("--units", type=int, default=None,
+                    help="the recipe at this width instead of its 256 (a larger model in the same time)")
     ap.add_argument("--average", type=int, default=0,
                     help="also score the mean weights of this many consecutive epochs (ending at "
                          "every second epoch from twice this many)")
@@ -98,7 +101,8 @@ def main() -> None:
         train_run(ENTRY, directory, data=train_files, epochs=10_000, patience=10_000, seed=args.seed,
                   time_budget=args.minutes * 60, val=0.1, test=0, by="file",
                   quality_frames=args.quality_frames, quality_seeds=args.quality_seeds, verbose=2,
-                  cm_per_unit=1.0, callbacks=[saver], overwrite=True)
+                  cm_per_unit=1.0, callbacks=[saver], overwrite=True,
+                  overrides=None if args.units is None else {"units": args.units})
     times = {int(k): v for k, v in json.loads((folder / "times.json").read_text()).items()}
     run = load_run(directory)
     model = run.model
