@@ -23,6 +23,8 @@ Run (the training needs the cores alone):
         --out runs/time_to_quality_half     # half the time, a monitor with the card's 400 frames
     python benchmarks/time_to_quality.py --reuse --average 4 --out runs/time_to_quality_half
     python benchmarks/time_to_quality.py --minutes 15 --units 384 --out runs/time_to_quality_384
+    python benchmarks/time_to_quality.py --minutes 7.5 --entry lstm3_long_small_gauss --temperature 0.5 \
+        --out runs/time_to_quality_gauss      # the Gaussian head, scored by its draws
 """
 from __future__ import annotations
 
@@ -82,6 +84,10 @@ def main() -> None:
     ap.add_argument("--n-seeds", type=int, default=128)
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--reuse", action="store_true", help="score the epochs of a finished run")
+    ap.add_argument("--entry", default=ENTRY,
+                    help="zoo entry to train (lstm3_long_small_gauss: the recipe with a Gaussian head)")
+    ap.add_argument("--temperature", type=float, default=None,
+                    help="score sampled generation at this temperature (a stochastic head's draws)")
     ap.add_argument("--units", type=int, default=None,
                     help="the recipe at this width instead of its 256 (a larger model in the same time)")
     ap.add_argument("--average", type=int, default=0,
@@ -95,10 +101,10 @@ def main() -> None:
     print(f"[time_to_quality] ISA {torch.backends.cpu.get_cpu_capability()}, "
           f"{torch.get_num_threads()} threads", flush=True)
     train_files, test_files = file_split(args.data, 0.15, args.seed)
-    directory, folder = args.out / ENTRY, args.out / "epochs"
+    directory, folder = args.out / args.entry, args.out / "epochs"
     if not (args.reuse and (folder / "times.json").is_file()):
         saver = EpochWeights(folder)
-        train_run(ENTRY, directory, data=train_files, epochs=10_000, patience=10_000, seed=args.seed,
+        train_run(args.entry, directory, data=train_files, epochs=10_000, patience=10_000, seed=args.seed,
                   time_budget=args.minutes * 60, val=0.1, test=0, by="file",
                   quality_frames=args.quality_frames, quality_seeds=args.quality_seeds, verbose=2,
                   cm_per_unit=1.0, callbacks=[saver], overwrite=True,
@@ -117,7 +123,8 @@ def main() -> None:
     for epoch in sorted(times):
         model.load_weights(folder / f"epoch_{epoch:03d}.weights.h5")
         report = evaluate_models({ENTRY: model}, test, n_frames=args.frames, truth_frames=TRUTH_FRAMES,
-                                 n_seeds=args.n_seeds, mode="stateful", verbose=0)
+                                 n_seeds=args.n_seeds, mode="stateful", verbose=0,
+                                 sample=args.temperature is not None, temperature=args.temperature)
         row = {"epoch": epoch, "minutes": times[epoch] / 60,
                **{c: float(report.table[ENTRY][c]) for c in COLUMNS}}
         rows.append(row)
@@ -141,12 +148,14 @@ def main() -> None:
               + ", ".join(f"{c} {kept[c]:.3f}" for c in COLUMNS) + "; meets issue 20's figures: "
               f"{_meets(kept, ISSUE_TARGETS)}, the card's: {_meets(kept, card_targets)}")
     averaged = _averages(model, folder, sorted(times), args.average, test, args) if args.average else []
-    result = {"entry": ENTRY, "minutes": args.minutes, "isa": torch.backends.cpu.get_cpu_capability(),
+    result = {"entry": args.entry, "temperature": args.temperature, "minutes": args.minutes,
+              "isa": torch.backends.cpu.get_cpu_capability(),
               "rows": rows, "first": first, "meeting": meeting, "kept": kept, "averaged": averaged,
               "targets": {"issue": ISSUE_TARGETS, "card": card_targets, "retention_max": RETENTION_MAX}}
-    (args.out / "time_to_quality.json").write_text(json.dumps(result, indent=1))
-    _plot(rows, directory / "history.csv", times, args.out / "time_to_quality.png", card_targets)
-    print(f"[time_to_quality] written {args.out / 'time_to_quality.json'} and time_to_quality.png")
+    stem = "time_to_quality" + ("" if args.temperature is None else f"_T{args.temperature:g}")
+    (args.out / f"{stem}.json").write_text(json.dumps(result, indent=1))
+    _plot(rows, directory / "history.csv", times, args.out / f"{stem}.png", card_targets, args.entry)
+    print(f"[time_to_quality] written {args.out / stem}.json and .png")
 
 
 def _averages(model, folder: Path, epochs: list[int], k: int, test, args) -> list[dict]:
@@ -172,7 +181,7 @@ def _averages(model, folder: Path, epochs: list[int], k: int, test, args) -> lis
     return out
 
 
-def _plot(rows, history_csv: Path, times: dict, path: Path, card_targets: dict) -> None:
+def _plot(rows, history_csv: Path, times: dict, path: Path, card_targets: dict, entry: str) -> None:
     import csv
 
     import matplotlib
@@ -194,7 +203,7 @@ def _plot(rows, history_csv: Path, times: dict, path: Path, card_targets: dict) 
         ax.set_xlabel("training wall time (min)")
         ax.set_title(c)
     axes[0].legend(fontsize=7)
-    fig.suptitle(f"{ENTRY} on Bandai-Namco dataset 1: quality against training time (2 cores)")
+    fig.suptitle(f"{entry} on Bandai-Namco dataset 1: quality against training time (2 cores)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -319,7 +319,7 @@ def generate(
             deviation; for an MDN the mixture weights are also sharpened to
             ``softmax(logits / temperature)`` (Graves 2013). Towards 0 a draw tends to the
             ``sample=False`` frame. Default (None): the model's ``generation.temperature``
-            config (``lstm3_long_small_cond``: 0.4, where sampled takes move like the data),
+            config (``lstm3_long_small_cond``: 0.5, where sampled test takes move like the data),
             else 1.0.
         random_state: with ``sample=True``, scikit-learn's convention: None (not reproducible),
             an int, a ``numpy.random.RandomState`` / ``Generator`` or a ``torch.Generator``; the

@@ -335,3 +335,30 @@ def test_the_frame_stepper_runs_stochastic_heads_as_model_step_does(kind, residu
                 a, states = model.step(a, states, **({"sampler": reference} if sampled else {}))
             b = stepper(b)
             np.testing.assert_allclose(_np(b), _np(a), rtol=1e-5, atol=1e-5)
+
+
+def test_evaluate_models_draws_for_stochastic_models_only(models):
+    from motionzoo.evaluation import evaluate_models
+
+    keras.utils.set_random_seed(1)
+    plain = motionzoo.build("lstm3_small", input_dim=6, units=8)
+    rng = np.random.default_rng(0)
+    seed = rng.normal(size=(4, 5, 6)).astype("float32")
+    seed[..., 3:] = seed[..., :3] + [0.0, 1.0, 0.0]   # one rigid link of length 1
+    truth = seed[:, :3] + 0.01
+    data = (seed, truth, [-1, 0])
+
+    def table(**kw):
+        report = evaluate_models({"gauss": models["gaussian"], "plain": plain}, data, n_frames=6,
+                                 truth_frames=3, n_seeds=4, verbose=0, **kw)
+        return report, {n: report.table[n]["MID_avg"] for n in ("gauss", "plain")}
+
+    drawn, a = table(sample=True, random_state=0)
+    _, b = table(sample=True, random_state=0)
+    _, c = table(sample=True, random_state=1)
+    mean, d = table()
+    assert drawn.settings["sampled"] == ["gauss"] and mean.settings["sampled"] == []
+    assert a == b and a["gauss"] != c["gauss"] and a["gauss"] != d["gauss"]
+    assert a["plain"] == c["plain"] == d["plain"]       # a deterministic head generates as before
+    frames = motionzoo.generate(models["gaussian"], seed, 6, sample=True, random_state=0)
+    assert np.isclose(a["gauss"], float(np.mean(motionzoo.metrics.mid(frames))), rtol=1e-5)

@@ -68,6 +68,9 @@ def evaluate_models(
     up: Any = "y",
     classifier: Any = None,
     labels: Mapping[str, Sequence[str]] | None = None,
+    sample: bool = False,
+    temperature: float | None = None,
+    random_state: Any = 0,
 ) -> EvaluationReport:
     """Generate from the same seeds with every model and score them next to ground truth.
 
@@ -122,6 +125,10 @@ def evaluate_models(
         labels: ``{field: [label per seed]}`` that conditioned models (``model.conditioned``) are
             asked for; default the labels of the takes the seeds come from (a labelled
             MotionSequence). Unconditioned models ignore them.
+        sample, temperature, random_state: models with a stochastic output head generate by
+            drawing each frame (``generate(..., sample=True, temperature=, random_state=)``;
+            temperature None: each model's ``generation.temperature``); models without one
+            generate as before. ``settings["sampled"]`` names the models that drew.
 
     Returns:
         An :class:`EvaluationReport`; rows are the models in order, then ``"ground truth"``.
@@ -172,7 +179,7 @@ def evaluate_models(
     names = [str(n) for n in models] + [GROUND_TRUTH]
     diverged: dict[str, int] = {}
     recognized: dict[str, dict] = {}
-    scores = {}
+    scores, sampled = {}, []
     for name, entry in models.items():
         # (model, normalizer[, representation]): a model trained with its own normaliser and
         # frame representation (e.g. one per run); else the test data's.
@@ -182,10 +189,15 @@ def evaluate_models(
             if isinstance(entry, tuple):
                 warnings.simplefilter("ignore", DeprecationWarning)
             try:
+                draws = bool(sample) and getattr(model, "output_distribution", None) is not None
+                if draws:
+                    sampled.append(str(name))
                 frames = generate(model, data.seed, n_frames, mode=mode, batch_size=batch_size,
                                   normalizer=model_normalizer, verbose=verbose,
                                   representation=representation, parents=data.parents,
-                                  labels=data.labels_for(model))
+                                  labels=data.labels_for(model), sample=draws,
+                                  temperature=temperature if draws else None,
+                                  random_state=random_state)
             except GenerationDiverged as error:   # scored as NaN, marked as diverged
                 frames = np.asarray(error.frames, dtype=np.float64)
                 diverged[str(name)] = int(error.frame)
@@ -220,6 +232,8 @@ def evaluate_models(
                   "feet": None if found_feet is None else list(found_feet.names), "up": up,
                   # model -> first generated frame that was NaN or infinite (its figures are NaN)
                   "diverged": diverged,
+                  # the models that drew their frames (sample=True), and at what temperature
+                  "sampled": sampled, "temperature": temperature if sampled else None,
                   # the classifier's columns: counts, caps, what was requested (None: none)
                   "recognition": None if scorer is None else scorer.settings()},
     )
