@@ -88,6 +88,9 @@ def main() -> None:
                     help="zoo entry to train (lstm3_long_small_gauss: the recipe with a Gaussian head)")
     ap.add_argument("--temperature", type=float, default=None,
                     help="score sampled generation at this temperature (a stochastic head's draws)")
+    ap.add_argument("--long", type=int, default=0,
+                    help="also generate this many frames from 8 test seeds with the kept epoch "
+                         "(finite? retention per 1000 frames)")
     ap.add_argument("--units", type=int, default=None,
                     help="the recipe at this width instead of its 256 (a larger model in the same time)")
     ap.add_argument("--average", type=int, default=0,
@@ -147,15 +150,38 @@ def main() -> None:
               f"{args.quality_seeds} seeds x {args.quality_frames} frames) at {kept['minutes']:.1f} min: "
               + ", ".join(f"{c} {kept[c]:.3f}" for c in COLUMNS) + "; meets issue 20's figures: "
               f"{_meets(kept, ISSUE_TARGETS)}, the card's: {_meets(kept, card_targets)}")
+    long = _long_run(model, folder, kept["epoch"], test, args) if args.long and kept is not None else None
     averaged = _averages(model, folder, sorted(times), args.average, test, args) if args.average else []
     result = {"entry": args.entry, "temperature": args.temperature, "minutes": args.minutes,
               "isa": torch.backends.cpu.get_cpu_capability(),
-              "rows": rows, "first": first, "meeting": meeting, "kept": kept, "averaged": averaged,
+              "rows": rows, "first": first, "meeting": meeting, "kept": kept, "long": long,
+              "averaged": averaged,
               "targets": {"issue": ISSUE_TARGETS, "card": card_targets, "retention_max": RETENTION_MAX}}
     stem = "time_to_quality" + ("" if args.temperature is None else f"_T{args.temperature:g}")
     (args.out / f"{stem}.json").write_text(json.dumps(result, indent=1))
     _plot(rows, directory / "history.csv", times, args.out / f"{stem}.png", card_targets, args.entry)
     print(f"[time_to_quality] written {args.out / stem}.json and .png")
+
+
+def _long_run(model, folder: Path, epoch: int, test, args) -> dict:
+    """``--long`` frames from 8 test seeds with ``epoch``'s weights, sampled as the scoring."""
+    import numpy as np
+
+    from motionzoo import metrics
+    from motionzoo.synthesis import generate
+
+    model.load_weights(folder / f"epoch_{epoch:03d}.weights.h5")
+    seed, truth = test.seeds(8, TRUTH_FRAMES)
+    frames = generate(model, seed, args.long, verbose=0, sample=args.temperature is not None,
+                      temperature=args.temperature, random_state=0)
+    ref = metrics.mean_step(truth)
+    blocks = [round(float(metrics.mean_step(frames[:, max(0, i - 1):i + 1000]) / ref), 3)
+              for i in range(0, args.long, 1000)]
+    out = {"epoch": epoch, "frames": args.long, "finite": bool(np.isfinite(frames).all()),
+           "retention_per_1000": blocks}
+    print(f"[time_to_quality] {args.long} frames x 8 seeds from epoch {epoch}: finite {out['finite']}, "
+          f"retention per 1000 frames {blocks}", flush=True)
+    return out
 
 
 def _averages(model, folder: Path, epochs: list[int], k: int, test, args) -> list[dict]:

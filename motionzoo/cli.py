@@ -413,18 +413,23 @@ def _evaluation_files(entries: Sequence[_Entry], data: Sequence[str] | None, joi
             if not Path(item).exists():
                 raise CLIError(f"evaluation data {item} does not exist")
         source = [str(s) for s in data] if len(data) > 1 else str(data[0])
+        # a conditioned model continues each seed as its take's labels: read them the model's way
+        conditioned = next((e.model.conditioning for e in entries
+                            if getattr(e.model, "conditioning", None) is not None), None)
+        labels = None if conditioned is None else conditioned.labels
         if first.run is not None:
             return MotionSequence(source, window=first.window,
                                   step=int(first.run.config["data"].get("step", 100)), shuffle=False,
                                   normalize=False, cm_per_unit=first.run.cm_per_unit,
                                   joints=_run_joints(first.run), joint_map=joint_map,
                                   min_shared=_recorded_min_shared(first.run), up_axis=up,
-                                  fps=getattr(first.conventions, "fps", None))   # the model's rate
+                                  fps=getattr(first.conventions, "fps", None),   # the model's rate
+                                  labels=labels)
         conv = first.conventions
         joints = list(conv.skeleton.names) if conv.skeleton is not None else None
         return MotionSequence(source, window=first.window, step=first.window, shuffle=False,
                               normalize=False, cm_per_unit=conv.cm_per_unit, fps=conv.fps,
-                              joints=joints, joint_map=joint_map, up_axis=up)
+                              joints=joints, joint_map=joint_map, up_axis=up, labels=labels)
     run = next((e.run for e in entries if e.run is not None), None)
     if run is None:
         raise CLIError("pass --data (BVH files or folders to take seeds from): presets and .keras "
@@ -477,7 +482,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         report = evaluate_models(models, test, n_frames=args.n_frames, n_seeds=args.n_seeds,
                                  mode=args.mode, batch_size=args.batch_size,
                                  truth_frames=args.truth_frames,
-                                 classifier=None if args.classifier is None else load(args.classifier))
+                                 classifier=None if args.classifier is None else load(args.classifier),
+                                 sample=args.sample, temperature=args.temperature,
+                                 random_state=0 if args.random_state is None else args.random_state)
     except ValueError as error:
         if "is followed by" not in str(error) or args.truth_frames is not None:
             raise
@@ -859,6 +866,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "adding acc_<field>, fid, diversity and multimodality_<field> (README, "
                         "Metrics); the label asked of each seed's continuation is its file's")
     p.add_argument("--mode", default="auto", choices=("auto", "stateful", "window"))
+    p.add_argument("--sample", action="store_true",
+                   help="models with a stochastic output head generate by drawing every frame "
+                        "(the others as before)")
+    p.add_argument("--temperature", type=float, default=None, metavar="T",
+                   help="with --sample: scales the spread (> 0; default each model's "
+                        "generation.temperature, else 1.0)")
+    p.add_argument("--random-state", type=_whole_number(0), default=None, metavar="S",
+                   help="with --sample: the draws' seed (default 0: the same table every run)")
     p.add_argument("--batch-size", type=_whole_number(1), default=32)
     p.add_argument("--allow-overlap", action="store_true",
                    help="score a model even on frames it trained on (refused by default); the "

@@ -218,3 +218,29 @@ def test_cli_the_conditioned_preset_takes_labels_with_no_data(tmp_path, capsys):
     assert main(["generate", "--preset", "lstm3_long_small_cond", "--label", "content=jump",
                  "--label", "style=old", "--out", str(gif)]) == 1
     assert "unknown content label 'jump'" in capsys.readouterr().err
+
+
+def test_cli_evaluate_samples_the_stochastic_preset_only(bvh_dir, tmp_path):
+    takes = [str(bvh_dir / "bandai_namco_dataset1" / f) for f in (WALK, RUN)]
+
+    def table(name, *flags):
+        out = tmp_path / name
+        assert main(["evaluate", "--preset", "lstm3_long_small_cond", "--preset", PRESET, "--data", *takes,
+                     "--out", str(out), "--n-frames", "20", "--n-seeds", "3", *flags]) == 0
+        return json.loads((out / "table.json").read_text())
+
+    # the conditioned preset continues each seed as its take's labels (read from its file name)
+    drawn = table("a", "--sample", "--temperature", "0.5")["table"]
+    again, mean = table("b", "--sample", "--temperature", "0.5")["table"], table("c")["table"]
+    assert drawn == again                                    # random state 0 by default
+    assert drawn[PRESET] == mean[PRESET]                     # no stochastic head: as before
+    assert drawn["lstm3_long_small_cond"]["MID_avg"] != mean["lstm3_long_small_cond"]["MID_avg"]
+
+
+def test_cli_evaluate_reads_labels_the_conditioned_preset_way(bvh_dir, tmp_path, capsys):
+    take = tmp_path / "my_take.bvh"
+    shutil.copy(bvh_dir / "bandai_namco_dataset1" / WALK, take)
+    assert main(["evaluate", "--preset", "lstm3_long_small_cond", "--data", str(take),
+                 "--out", str(tmp_path / "e"), "--n-frames", "5", "--n-seeds", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "my_take.bvh" in err and "does not match the labels pattern" in err
