@@ -39,6 +39,9 @@ def main() -> None:
     ap.add_argument("--max-turns", type=float, nargs="+", default=[3.0], help="rad/s")
     ap.add_argument("--frames", type=int, default=600)
     ap.add_argument("--walks", type=int, default=32)
+    ap.add_argument("--temperature", type=float, default=None,
+                    help="generate by drawing at this temperature (the recipe's stochastic mode)")
+    ap.add_argument("--random-state", type=int, default=0, help="of the draws")
     args = ap.parse_args()
 
     _, test_files = file_split(args.data, 0.15, 0)
@@ -58,10 +61,13 @@ def main() -> None:
         s = foot_scores(frames, seed, test.parents, test.joint_names, fps=test.fps)
         return float(s["skate_travel"].sum() / max(s["skate_steps"].sum(), 1))
 
-    free = synthesis.generate(model, seed, args.frames, labels=labels, verbose=0)
-    print(f"a {path.length_cm / 100:.0f} m loop, {args.frames} frames, {n} walks; unsteered: mean root "
-          f"distance {path_error(free, path, rep, 1.0, origin):.1f} cm, foot skate {skate(free):.3f} "
-          f"cm per contact step")
+    draw = {} if args.temperature is None else {"sample": True, "temperature": args.temperature,
+                                                 "random_state": args.random_state}
+    free = synthesis.generate(model, seed, args.frames, labels=labels, verbose=0, **draw)
+    how = "the mean frame" if args.temperature is None else f"drawn at temperature {args.temperature:g}"
+    print(f"a {path.length_cm / 100:.0f} m loop, {args.frames} frames, {n} walks, {how}; unsteered: "
+          f"mean root distance {path_error(free, path, rep, 1.0, origin):.1f} cm, foot skate "
+          f"{skate(free):.3f} cm per contact step")
     print("| pivot | lookahead (cm) | max turn (rad/s) | mean root distance (cm) | foot skate "
           "| x unsteered |")
     print("|---|---:|---:|---:|---:|---:|")
@@ -79,7 +85,8 @@ def main() -> None:
                 return f
 
             synthesis._path_follower = follower
-            steered = synthesis.generate(model, seed, args.frames, labels=labels, path=path, verbose=0)
+            steered = synthesis.generate(model, seed, args.frames, labels=labels, path=path, verbose=0,
+                                         **draw)
             s = skate(steered)
             print(f"| {'planted foot' if pivot else 'pelvis'} | {look:g} | {turn:g} | "
                   f"{path_error(steered, path, rep, 1.0, origin):.1f} | {s:.3f} | {s / base:.3f} |",
