@@ -48,6 +48,10 @@ def main() -> None:
     ap.add_argument("--n-seeds", type=int, default=128)
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--out-root", type=Path, default=REPO / "motionzoo" / "presets")
+    ap.add_argument("--dtype", default="auto", choices=("auto", "float16", "float32"),
+                    help="stored weights: auto keeps float32 when float16 moves a card figure by "
+                         ">= 2%%; float16 halves the package size either way (the card then records "
+                         "the float16 weights' own figures)")
     args = ap.parse_args()
 
     train, test = file_split(args.data, args.test_share, args.split_seed)
@@ -79,7 +83,7 @@ def main() -> None:
               f"validation), {len(test)} held out"),
         split=(f"by take: file_split(seed={args.split_seed}, test_share={args.test_share}) of "
                f"benchmarks/quality.py over the sorted file names"),
-        n_seeds=args.n_seeds, n_frames=args.frames)
+        n_seeds=args.n_seeds, n_frames=args.frames, dtype=args.dtype)
     print((directory / "PRESET.md").read_text())
     for f in sorted(directory.iterdir()):
         print(f"{f.name}: {f.stat().st_size:,} bytes")
