@@ -223,7 +223,8 @@ def test_two_processes_reach_the_weights_of_one_with_the_whole_batch(tmp_path):
                           "--nproc-per-node", "2", "--master-addr", "127.0.0.1",
                           "--master-port", str(_free_port()), worker, str(tmp_path / "two.npz")],
                          env=_env(), capture_output=True, text=True, timeout=300)
-    assert two.returncode == 0, two.stderr[-2000:]
+    # the ranks' own output comes first, torchrun's summary of the failed rank last
+    assert two.returncode == 0, two.stderr[:4000] + "\n...\n" + two.stderr[-1500:]
     a, b = np.load(tmp_path / "one.npz"), np.load(tmp_path / "two.npz")
     assert int(a["iterations"]) == int(b["iterations"]) == 6
     moved = 0.0
