@@ -200,6 +200,16 @@ def _fraction(text: str) -> float:
     return value
 
 
+def _add_sampling(p: argparse.ArgumentParser, sample_help: str, state_help: str) -> None:
+    """--sample, --temperature and --random-state (generate and evaluate)."""
+    p.add_argument("--sample", action="store_true", help=sample_help)
+    p.add_argument("--temperature", type=float, default=None, metavar="T",
+                   help="with --sample: scales the spread (> 0; default the model's "
+                        "generation.temperature, else 1.0)")
+    p.add_argument("--random-state", type=_whole_number(0), default=None, metavar="S",
+                   help="with --sample: " + state_help)
+
+
 def _add_joint_map(p: argparse.ArgumentParser, default: str = "") -> None:
     from motionzoo.data.joint_map import builtin_joint_maps
 
@@ -866,14 +876,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "adding acc_<field>, fid, diversity and multimodality_<field> (README, "
                         "Metrics); the label asked of each seed's continuation is its file's")
     p.add_argument("--mode", default="auto", choices=("auto", "stateful", "window"))
-    p.add_argument("--sample", action="store_true",
-                   help="models with a stochastic output head generate by drawing every frame "
-                        "(the others as before)")
-    p.add_argument("--temperature", type=float, default=None, metavar="T",
-                   help="with --sample: scales the spread (> 0; default each model's "
-                        "generation.temperature, else 1.0)")
-    p.add_argument("--random-state", type=_whole_number(0), default=None, metavar="S",
-                   help="with --sample: the draws' seed (default 0: the same table every run)")
+    _add_sampling(p, "models with a stochastic output head generate by drawing every frame (the "
+                     "others as before)", "the draws' seed (default 0: the same table every run)")
     p.add_argument("--batch-size", type=_whole_number(1), default=32)
     p.add_argument("--allow-overlap", action="store_true",
                    help="score a model even on frames it trained on (refused by default); the "
@@ -903,14 +907,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="views of a .gif/.mp4, comma-separated: front, side, top (orthographic), "
                         "3d (perspective); default front,side,top")
     p.add_argument("--mode", default="auto", choices=("auto", "stateful", "window"))
-    p.add_argument("--sample", action="store_true",
-                   help="draw every frame from the model's stochastic output head (output_head: "
-                        "gaussian or mdn) instead of taking its mean")
-    p.add_argument("--temperature", type=float, default=None, metavar="T",
-                   help="with --sample: scales the spread (> 0; default the model's "
-                        "generation.temperature, else 1.0)")
-    p.add_argument("--random-state", type=_whole_number(0), default=None, metavar="S",
-                   help="with --sample: an integer that makes the draws reproducible")
+    _add_sampling(p, "draw every frame from the model's stochastic output head (output_head: "
+                     "gaussian or mdn) instead of taking its mean",
+                  "an integer that makes the draws reproducible")
     p.add_argument("--fix-feet", action="store_true",
                    help="lock planted feet in the generated frames with two-bone leg IK (bone "
                         "lengths kept; contacts from the seed; see motionzoo.feet)")
