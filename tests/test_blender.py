@@ -77,6 +77,9 @@ def _files(bvh_dir: Path, tmp: Path) -> list[dict]:
     write_bvh(gen, motionzoo.generate(model, preset_seed("lstm3_long_small"), FRAMES, include_seed=True))
     cli = tmp / "generated_cli.bvh"
     assert main(["generate", "--preset", "lstm3_long_small", "--frames", str(FRAMES), "--out", str(cli)]) == 0
+    drawn = tmp / "generated_gauss_sampled.bvh"   # the Gaussian-head preset, drawn frame by frame
+    assert main(["generate", "--preset", "lstm3_long_small_gauss", "--sample", "--random-state", "0",
+                 "--frames", str(FRAMES), "--out", str(drawn)]) == 0
     # a Z-up seed (as Blender exports one): continued and written back Z-up
     take = read_bvh(bvh_dir / REAL_FAMILIES[0][0])
     R = up_rotation("y", "z")
@@ -87,6 +90,8 @@ def _files(bvh_dir: Path, tmp: Path) -> list[dict]:
     write_bvh(zgen, motionzoo.generate(model, zseed, FRAMES, include_seed=True))
     items += [{"kind": "generated", "family": "bandai (preset)", "path": str(gen), "up": "y"},
               {"kind": "generated (CLI)", "family": "bandai (preset)", "path": str(cli), "up": "y"},
+              {"kind": "generated, sampled (CLI)", "family": "bandai (gauss preset)", "path": str(drawn),
+               "up": "y"},
               {"kind": "generated, Z-up seed", "family": "bandai (preset)", "path": str(zgen), "up": "z"}]
     for item in items:
         item["export"] = str(Path(item["path"]).with_name(Path(item["path"]).stem + "_blender.bvh"))
