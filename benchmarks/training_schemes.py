@@ -10,7 +10,9 @@ feedback schemes (auto-conditioning, scheduled sampling below ratio 1) step the 
 frame at a time, because each input depends on the previous output: one fused autograd node per
 layer and frame, the weight gradients formed once per unroll (``_feedback.FeedbackLSTM``). The
 row "per-op step" is the same auto-conditioning through ``MotionLSTM.step``'s autograd ops, the
-path before the fused step.
+path before the fused step. Each frame's pointwise work (gates, cell, and the backward's
+products) is one compiled op where it can be built (``_fused``); the rows "unfused pointwise
+ops" are the same steps with that work as separate torch ops, timed in the same rounds.
 
 The GEMM bound: the step's matmul FLOPs (forward, and twice that backward) at the rate of this
 machine's fastest per-frame GEMM (``_gemm.StepGemm``) at the layers' shapes
@@ -23,6 +25,7 @@ Run:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 import time
 
@@ -46,6 +49,24 @@ SCHEMES = {
                                             "condition_frames": 10},
 }
 PER_OP = "auto-conditioning 5/10, per-op step"
+#: the same steps with the cell's pointwise work as separate torch ops (before the fused op)
+UNFUSED = {"teacher forcing, unfused pointwise ops": "teacher forcing",
+           "auto-conditioning 5/10, unfused pointwise ops": "auto-conditioning 5/10 (the recipe's)"}
+SCHEMES.update({name: SCHEMES[like] for name, like in UNFUSED.items()})
+
+
+@contextlib.contextmanager
+def _unfused(on: bool):
+    """Within: the layers skip the fused pointwise op (``_fused.usable`` answers None)."""
+    from motionzoo.models.layers import _fused
+
+    usable = _fused.usable
+    if on:
+        _fused.usable = lambda *tensors: None
+    try:
+        yield
+    finally:
+        _fused.usable = usable
 
 
 def _gemm_rate(m: int, k: int, n: int, reps: int = 200) -> float:
@@ -112,14 +133,16 @@ def main() -> None:
         if name == PER_OP:
             for layer in models[name].recurrent_layers:
                 layer.feedback_unroll = lambda *_: None
-        models[name].train_on_batch(x, y)       # warm-up
+        with _unfused(name in UNFUSED):
+            models[name].train_on_batch(x, y)       # warm-up
     times: dict[str, list[float]] = {n: [] for n in SCHEMES}
     for _ in range(args.rounds):
         for name, model in models.items():
-            t = time.perf_counter()
-            for _ in range(args.steps):
-                model.train_on_batch(x, y)
-            times[name].append((time.perf_counter() - t) / args.steps)
+            with _unfused(name in UNFUSED):
+                t = time.perf_counter()
+                for _ in range(args.steps):
+                    model.train_on_batch(x, y)
+                times[name].append((time.perf_counter() - t) / args.steps)
     base = statistics.median(times["teacher forcing"])
     # the GEMM bound of one training step: forward matmuls once, backward twice
     U, B, T = args.units, args.batch, args.window
@@ -133,6 +156,10 @@ def main() -> None:
           f"float32 peak {_peak():.0f} GFLOP/s (2048^3); per-frame GEMM "
           + ", ".join(f"{B}x{F + U}x{4 * U} {r:.0f}" for F, r in zip(widths, rates))
           + f" GFLOP/s; {flops / 1e9:.1f} GFLOP a step, GEMM bound {bound:.3f} s")
+    from motionzoo.models.layers import _fused
+
+    print("fused pointwise LSTM step: " + ("built for " + _isa() if _fused.lstm_pointwise() is not None
+                                          else "not available (the unfused rows are the same steps)"))
     print("| scheme | s / step | x teacher forcing | of the GEMM bound |")
     print("|---|---:|---:|---:|")
     for name in SCHEMES:

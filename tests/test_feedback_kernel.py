@@ -3,6 +3,7 @@ outputs and gradients as the per-op autograd step it replaces, to float32 roundi
 from __future__ import annotations
 
 import keras
+import numpy as np
 import pytest
 import torch
 
@@ -104,3 +105,33 @@ def test_layers_outside_the_kernel_keep_the_per_op_step():
     for layer in model.recurrent_layers:
         layer.fast_path = "keras"
     assert all(layer.feedback_unroll(10, 2) is None for layer in model.recurrent_layers)
+
+
+def test_the_unroll_computes_a_dense_head_as_keras_does_bit_for_bit():
+    """The feedback unroll's head runs as torch ops (a Keras layer call a frame cost more than
+    its product): the same losses and weights as through the Keras Dense call."""
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(8, 20, 12)).astype("float32")
+    y = rng.normal(size=x.shape).astype("float32")
+    results = []
+    for torch_head in (True, False):
+        keras.utils.set_random_seed(0)
+        model = motionzoo.build("lstm3_long_small", input_dim=12, units=16, window=20, bone_loss=0.0)
+        if torch_head:
+            model.train_on_batch(x, y)          # builds the head
+            assert model._feedback_head() is not None
+        else:
+            model._feedback_head = lambda: None
+            model.train_on_batch(x, y)
+        loss = model.train_on_batch(x, y)
+        results.append((loss, model.get_weights()))
+    assert results[0][0] == results[1][0]
+    for a, b in zip(results[0][1], results[1][1]):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_stochastic_head_keeps_its_keras_calls():
+    model = motionzoo.build("lstm3_long_small", input_dim=12, units=16, window=20, bone_loss=0.0,
+                            output_head="gaussian")
+    model(np.zeros((2, 20, 12), dtype="float32"))
+    assert model._feedback_head() is None

@@ -238,7 +238,10 @@ def test_a_sequence_choice_is_timed_once_and_cached(monkeypatch):
     layer(torch.ones(B, T, F))
     layer(torch.ones(B, T, F))
     assert calls == [(["kernel", "torch"], B, F, U, True)]
-    assert _gemm.choices() == {f"lstm:train:float32:{B}x{F}x{U}:{NT}": "torch"}
+    from motionzoo.models.layers import _fused
+
+    fused = ":fused" if _fused.lstm_pointwise() is not None else ""   # the kernel's own contender
+    assert _gemm.choices() == {f"lstm:train:float32:{B}x{F}x{U}:{NT}{fused}": "torch"}
     with torch.no_grad():
         layer(torch.ones(B, T, F))
     assert calls[-1][-1] is False and len(calls) == 2        # inference is its own class

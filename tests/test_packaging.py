@@ -114,6 +114,9 @@ def test_sdist_and_wheel_carry_the_zoo_configs_and_an_install_reads_them(tmp_pat
         for name in expected:
             data = archive.read(f"motionzoo/zoo_configs/{name}")
             assert data == (PACKAGE_CONFIGS / name).read_bytes(), name
+        # the fused LSTM step is compiled from this source on the user's machine
+        source = REPO_ROOT / "motionzoo" / "models" / "layers" / "_fused_lstm.cpp"
+        assert archive.read("motionzoo/models/layers/_fused_lstm.cpp") == source.read_bytes()
 
     # installed beside the running interpreter's dependencies, run from outside the checkout
     python = _venv_seeing_this_site(tmp_path / "venv")

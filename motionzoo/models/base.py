@@ -296,6 +296,40 @@ class MotionModel(keras.Model):
             params = dist.shift(params, frame)
         return dist.frame(params), params
 
+    def _feedback_head(self):
+        """The head as plain torch ops for a feedback unroll, or None (the Keras calls run).
+
+        Per frame a Keras layer call costs about 0.35 ms against 0.02 ms for its product
+        (``lstm3_long_small``, batch 64): 60 calls were 6% of an auto-conditioned training step.
+        Only plain Dense layers computing in their variables' dtype (no LoRA, no quantisation)
+        and a deterministic head take it; the ops are Dense's own (matmul, add, activation), so
+        the frames are the same.
+        """
+        if self.output_distribution is not None or keras.backend.backend() != "torch":
+            return None
+        dense = self.head_layers
+        if not all(type(layer) is keras.layers.Dense and layer.built and layer.quantization_mode is None
+                   and not getattr(layer, "lora_enabled", False)
+                   and layer.compute_dtype == layer.variable_dtype for layer in dense):
+            return None
+        import torch
+
+        linear = keras.activations.linear
+
+        def head(h, frame):
+            out = h
+            for layer in dense:
+                out = torch.matmul(out, layer.kernel.value)
+                if layer.use_bias:
+                    out = out + layer.bias.value
+                if layer.activation is not linear:
+                    out = layer.activation(out)
+            if self.residual:
+                out = frame if not dense else frame + out
+            return out, None
+
+        return head
+
     def _head(self, h, frame):
         if self.output_distribution is not None:
             return self._head_output(h, frame)[0]
@@ -389,6 +423,7 @@ class MotionModel(keras.Model):
                    for layer in self.recurrent_layers]
         if any(u is None for u in unrolls) or len(states) != 2 * len(unrolls):
             unrolls = None
+        head = self._feedback_head() or self._head_output
         for t in range(steps):
             frame = inputs[:, t]
             if t > 0:
@@ -408,7 +443,7 @@ class MotionModel(keras.Model):
                     h, c = unroll.step(h, states[2 * k], states[2 * k + 1])
                     new += [h, c]
                 states = new
-            previous, p = self._head_output(h, frame)
+            previous, p = head(h, frame)
             outputs.append(previous)
             params.append(p)
         stacked = None if params[0] is None else keras.ops.stack(params, axis=1)

@@ -40,6 +40,7 @@ import torch
 
 from motionzoo.models.base import MotionModel
 from motionzoo.models.heads import DistributionHead
+from motionzoo.models.layers import _fused
 from motionzoo.models.layers import _rnn_kernels as K
 from motionzoo.models.layers._gemm import StepGemm
 from motionzoo.models.layers.recurrent import _TANHS, MotionGRU, MotionLSTM, _gate_name
@@ -122,6 +123,11 @@ class _LSTMStep:
 
     def __call__(self) -> torch.Tensor:
         U, z = self.U, self.linear(self.xh, self.z)
+        ops = _fused.usable(z)
+        if ops is not None:   # the pointwise work in one pass; c updated in place, h into xh
+            code = _fused.GATE_CODES["clamp" if self.gate == "hard_sigmoid_keras2" else "sigmoid"]
+            ops.cell_forward(z, self.c, None, self.h, self.c, self.tc, 3 * U, 2 * U, code)
+            return self.h
         if self.gate == "hard_sigmoid_keras2":
             z[:, : 2 * U].clamp_(0.0, 1.0)
             z[:, 3 * U:].clamp_(0.0, 1.0)

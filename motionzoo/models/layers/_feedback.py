@@ -34,7 +34,7 @@ from __future__ import annotations
 import torch
 from torch.autograd.function import once_differentiable
 
-from motionzoo.models.layers import _gemm
+from motionzoo.models.layers import _fused, _gemm
 from motionzoo.models.layers._rnn_kernels import GATES, _consumed_error, _gate_, _gate_grad
 
 
@@ -116,13 +116,20 @@ class _LSTMStep(torch.autograd.Function):
         xh[:, :F].copy_(x)
         xh[:, F:].copy_(h)
         g = unroll.forward_gemm(xh)
-        if unroll.bias is not None:
-            g.add_(unroll.bias)
-        _gate_(g[:, :3 * U], unroll.gate)                 # i, f, o
-        g[:, 3 * U:].tanh_()                              # the candidate
-        c_new = torch.mul(g[:, U:2 * U], c).addcmul_(g[:, :U], g[:, 3 * U:])
-        tc = torch.tanh(c_new)
-        h_new = g[:, 2 * U:3 * U] * tc
+        ops = _fused.usable(g, c)
+        if ops is not None:   # the pointwise work in one pass (the same float ops)
+            c = c.contiguous()
+            h_new, c_new, tc = torch.empty_like(c), torch.empty_like(c), torch.empty_like(c)
+            ops.cell_forward(g, c, unroll.bias, h_new, c_new, tc, 2 * U, 3 * U,
+                             _fused.GATE_CODES[unroll.gate])
+        else:
+            if unroll.bias is not None:
+                g.add_(unroll.bias)
+            _gate_(g[:, :3 * U], unroll.gate)                 # i, f, o
+            g[:, 3 * U:].tanh_()                              # the candidate
+            c_new = torch.mul(g[:, U:2 * U], c).addcmul_(g[:, :U], g[:, 3 * U:])
+            tc = torch.tanh(c_new)
+            h_new = g[:, 2 * U:3 * U] * tc
         ctx.unroll, ctx.t = unroll, t
         ctx.set_materialize_grads(False)
         # xh lives in the store (read back by index: its buffer is written by later steps)
@@ -137,6 +144,15 @@ class _LSTMStep(torch.autograd.Function):
         if unroll.store.consumed:
             raise _consumed_error()
         gate, U = unroll.gate, unroll.units
+        needs = ctx.needs_input_grad
+        ops = _fused.usable(g, *(d for d in (dh, dc) if d is not None))
+        if ops is not None:   # dz and the previous cell's gradient in one pass
+            dz = unroll.store.dz[ctx.t]
+            unroll.store.ran[ctx.t] = True
+            d_c = torch.empty_like(c)
+            ops.feedback_backward(g, c, tc, None if dh is None else dh.contiguous(),
+                                  None if dc is None else dc.contiguous(), dz, d_c, _fused.GATE_CODES[gate])
+            return _LSTMStep._input_grads(unroll, dz, d_c, needs)
         i, f, o, cc = g[:, :U], g[:, U:2 * U], g[:, 2 * U:3 * U], g[:, 3 * U:]
         dh = torch.zeros_like(tc) if dh is None else dh
         od = torch.addcmul(o, o, tc * tc, value=-1.0)                # o (1 - tanh(c)^2)
@@ -155,16 +171,18 @@ class _LSTMStep(torch.autograd.Function):
             d[:, :3 * U] = _gate_grad(g[:, :3 * U], gate)
             torch.addcmul(torch.ones_like(cc), cc, cc, value=-1.0, out=d[:, 3 * U:])
         dz.mul_(d)
-        needs = ctx.needs_input_grad
+        return _LSTMStep._input_grads(unroll, dz, dct * f if needs[2] else None, needs)
+
+    @staticmethod
+    def _input_grads(unroll, dz, d_c, needs):
         d_x = d_h = None
         if needs[0] or needs[1]:
             d_xh = unroll.backward_gemm(dz)                 # (B, F + U): [dx, dh]
-            F = d_xh.shape[1] - U
+            F = d_xh.shape[1] - unroll.units
             d_x = d_xh[:, :F] if needs[0] else None
             d_h = d_xh[:, F:] if needs[1] else None
-        d_c = dct * f if needs[2] else None
         d_token = dz.new_zeros(()) if needs[3] else None   # lets the token's backward run
-        return d_x, d_h, d_c, d_token, None
+        return d_x, d_h, d_c if needs[2] else None, d_token, None
 
 
 class FeedbackLSTM:

@@ -430,7 +430,11 @@ def choose_sequence(batch: int, features: int, units: int, dtype: torch.dtype,
     if forced is not None:
         return forced
     train = torch.is_grad_enabled()   # training steps time forward + backward, inference forward
+    from motionzoo.models.layers import _fused
+
+    # the kernel with its fused pointwise op is another contender than without: its own class
+    fused = ":fused" if _fused.lstm_pointwise() is not None else ""
     shape_class = (f"lstm:{'train' if train else 'infer'}:float32:{batch}x{features}x{units}"
-                   f":{_threads()}")
+                   f":{_threads()}{fused}")
     return _decide(shape_class, SEQUENCE_IMPLS,
                    lambda: _time_sequence(impls, batch, features, units, train), default="kernel")

@@ -38,7 +38,7 @@ from __future__ import annotations
 import torch
 from torch.autograd.function import once_differentiable
 
-from motionzoo.models.layers import _gemm
+from motionzoo.models.layers import _fused, _gemm
 
 GATES = ("hard_sigmoid_keras2", "sigmoid")
 
@@ -114,9 +114,17 @@ class LSTMSequence(torch.autograd.Function):
         H = torch.empty(T, B, U, **opts)
         h, c = h0, c0
         step_mm = StepMatmul(rk, B, op="add")
+        ops = _fused.usable(G, c0)
+        if ops is not None:   # each step's pointwise work in one pass (the same float ops)
+            c = c0.contiguous()
+            code = _fused.GATE_CODES["clamp" if hard else "sigmoid"]   # hard: 0.2 z + 0.5 is folded in
         for t in range(T):
             g = G[t]
             step_mm.add_to(g, h)
+            if ops is not None:
+                ops.cell_forward(g, c, None, H[t], C[t], TC[t], 3 * U, 2 * U, code)
+                h, c = H[t], C[t]
+                continue
             if hard:
                 g[:, : 2 * U].clamp_(0.0, 1.0)
                 g[:, 3 * U :].clamp_(0.0, 1.0)
@@ -168,7 +176,15 @@ class LSTMSequence(torch.autograd.Function):
         dh = dh_last.clone() if dh_last is not None else torch.zeros_like(h0)
         dc = dc_last.clone() if dc_last is not None else torch.zeros_like(c0)
         step_mm = StepMatmul(recurrent_kernel.t(), B)  # packed (or contiguous) once, used T times
-        for t in range(T - 1, -1, -1):
+        ops = _fused.usable(G, dh, dc, *(() if dH is None else (dH,)))
+        if ops is not None:   # each step's six small ops in one pass (the same float ops)
+            dH = None if dH is None else dH.contiguous()
+            dh, dc = dh.contiguous(), dc.contiguous()
+            for t in range(T - 1, -1, -1):
+                g = G[t]
+                ops.sequence_backward_step(g, OD[t], C[t], dh, None if dH is None else dH[t], dc)
+                dh = step_mm(g)
+        for t in (range(T - 1, -1, -1) if ops is None else ()):
             if dH is not None:
                 dh.add_(dH[t])
             g = G[t]

@@ -1,0 +1,140 @@
+"""The fused pointwise LSTM step (motionzoo.models.layers._fused): the same results as the
+unfused ops, for both kernels and both gate kinds, and the switches that turn it off."""
+from __future__ import annotations
+
+import shutil
+
+import pytest
+import torch
+
+from motionzoo.models.layers import _feedback, _fused, _rnn_kernels
+
+T, B, F, U = 7, 5, 6, 13   # U not a multiple of the vector width: the scalar tail runs too
+
+
+def _can_build() -> bool:
+    from torch.utils import cpp_extension
+
+    return (torch.backends.cpu.get_cpu_capability() in _fused.ISA_FLAGS and shutil.which("c++") is not None
+            and cpp_extension.is_ninja_available())
+
+
+needs_build = pytest.mark.skipif(not _can_build(),
+                                 reason="no C++ compiler / ninja, or an ISA without a build")
+
+
+@pytest.fixture
+def fused_switch(monkeypatch):
+    """set(True/False): the layers take / skip the fused op from now on."""
+    def set_(on: bool) -> None:
+        monkeypatch.setenv(_fused.ENV, "1" if on else "0")
+        _fused.lstm_pointwise.cache_clear()
+
+    yield set_
+    _fused.lstm_pointwise.cache_clear()
+
+
+def _weights(dtype=torch.float32):
+    g = torch.Generator().manual_seed(1)
+    shapes = {"x": (T, B, F), "h0": (B, U), "c0": (B, U), "W": (F, 4 * U), "U": (U, 4 * U), "b": (4 * U,)}
+    return {k: (torch.randn(*s, generator=g, dtype=dtype) * (2.0 if k != "x" else 1.0)).requires_grad_()
+            for k, s in shapes.items()}
+
+
+def _sequence(w, gate):
+    H, h, c = _rnn_kernels.lstm_sequence(w["x"], w["h0"], w["c0"], w["W"], w["U"], w["b"], gate)
+    (H.sin().sum() + h.cos().sum() + (0.3 * c).sum()).backward()
+    return [H, h, c] + [w[k].grad for k in ("x", "h0", "c0", "W", "U", "b")]
+
+
+def _feedback_unroll(w, gate):
+    unroll = _feedback.FeedbackLSTM(w["W"], w["U"], w["b"], gate, steps=T, batch=B)
+    h, c, hs = w["h0"], w["c0"], []
+    for t in range(T):
+        h, c = unroll.step(w["x"][t], h, c)
+        hs.append(h)
+    H = torch.stack(hs)
+    # only the first 5 frames reach the loss through h: later steps see dh None (dc only)
+    (H[:5].sin().sum() + (0.3 * c).sum()).backward()
+    return [H, c] + [w[k].grad for k in ("x", "h0", "c0", "W", "U", "b")]
+
+
+@needs_build
+@pytest.mark.parametrize("gate", ["sigmoid", "hard_sigmoid_keras2"])
+@pytest.mark.parametrize("run", [_sequence, _feedback_unroll], ids=["sequence", "feedback"])
+def test_fused_step_gives_the_unfused_results_to_float32_rounding(fused_switch, gate, run):
+    fused_switch(True)
+    assert _fused.lstm_pointwise() is not None
+    fused = run(_weights(), gate)
+    fused_switch(False)
+    assert _fused.lstm_pointwise() is None
+    plain = run(_weights(), gate)
+    for a, b in zip(fused, plain):
+        a, b = a.detach(), b.detach()
+        assert a.dtype == torch.float32
+        # float32 roundings apart (Sleef exp / tanh in the tail, another product order), grown
+        # over 7 chained steps: 3e-6 relative at most here
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5 * float(b.abs().max()))
+        assert not torch.equal(a, torch.zeros_like(a))
+
+
+@needs_build
+def test_float64_and_a_switched_off_op_run_the_unfused_ops(fused_switch):
+    fused_switch(True)
+    x = torch.zeros(2, 8, dtype=torch.float64)
+    assert _fused.usable(x) is None                      # float64: the exact reference path
+    assert _fused.usable(x.float()) is not None
+    fused_switch(False)
+    assert _fused.usable(x.float()) is None
+
+
+def test_the_switch_refuses_other_values(monkeypatch):
+    monkeypatch.setenv(_fused.ENV, "yes")
+    _fused.lstm_pointwise.cache_clear()
+    try:
+        with pytest.raises(ValueError, match="MOTIONZOO_FUSED must be 0 .off., 1 .on; a failed build is an "
+                                             "error. or auto; found 'yes'"):
+            _fused.lstm_pointwise()
+    finally:
+        _fused.lstm_pointwise.cache_clear()
+
+
+def test_a_failed_build_warns_and_falls_back_or_raises_when_asked(monkeypatch, tmp_path):
+    monkeypatch.setenv("CXX", str(tmp_path / "no-such-compiler"))
+    monkeypatch.setattr(torch.backends.cpu, "get_cpu_capability", lambda: "AVX2")
+    for setting in ("auto", "1"):
+        monkeypatch.setenv(_fused.ENV, setting)
+        _fused.lstm_pointwise.cache_clear()
+        try:
+            if setting == "auto":
+                with pytest.warns(RuntimeWarning, match="unfused pointwise ops: no C\\+\\+ compiler"):
+                    assert _fused.lstm_pointwise() is None
+            else:
+                with pytest.raises(RuntimeError, match="MOTIONZOO_FUSED=1 but the fused LSTM step cannot be "
+                                                       "used: no C\\+\\+ compiler"):
+                    _fused.lstm_pointwise()
+        finally:
+            _fused.lstm_pointwise.cache_clear()
+
+
+def test_the_build_directory_is_keyed_by_isa_torch_and_source(monkeypatch, tmp_path):
+    monkeypatch.setenv("MOTIONZOO_CACHE_DIR", str(tmp_path))
+    a, b = _fused.build_directory("AVX2"), _fused.build_directory("AVX512")
+    assert a.parent == tmp_path / "extensions" and a != b
+    assert a.name.startswith("lstm_pointwise-avx2-") and b.name.startswith("lstm_pointwise-avx512-")
+
+
+@needs_build
+def test_a_finished_build_is_imported_from_its_ready_mark_and_a_bad_mark_is_ignored(fused_switch, tmp_path):
+    fused_switch(True)
+    module = _fused.lstm_pointwise()
+    directory = _fused.build_directory(torch.backends.cpu.get_cpu_capability())
+    from pathlib import Path
+
+    assert (directory / _fused.READY).read_text().strip() == Path(module.__file__).name
+    again = _fused._import_built(directory)
+    assert again is not None and Path(again.__file__) == Path(module.__file__)
+    (tmp_path / _fused.READY).write_text("../elsewhere.so\n")          # not a library of this build
+    assert _fused._import_built(tmp_path) is None
+    (tmp_path / _fused.READY).unlink()
+    assert _fused._import_built(tmp_path) is None             # a build still in progress
