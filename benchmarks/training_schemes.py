@@ -136,8 +136,11 @@ def main() -> None:
         with _unfused(name in UNFUSED):
             models[name].train_on_batch(x, y)       # warm-up
     times: dict[str, list[float]] = {n: [] for n in SCHEMES}
+    order = np.random.default_rng(1)
     for _ in range(args.rounds):
-        for name, model in models.items():
+        # a new order each round: the first model after another's steps pays for cold caches
+        for name in order.permutation(list(models)):
+            model = models[name]
             with _unfused(name in UNFUSED):
                 t = time.perf_counter()
                 for _ in range(args.steps):

@@ -205,6 +205,7 @@ def test_the_fastest_path_is_cached_on_disk_and_reused_without_timing_again(gemm
     assert path.parent == gemm_env and path.name.startswith("gemm-")
     data = json.loads(path.read_text())
     assert data == {"version": _gemm.CACHE_VERSION, "key": _gemm.machine_key(),
+                    "candidates": list(_gemm.GEMM_PATHS + _gemm.SEQUENCE_IMPLS),
                     "choices": {f"gemm:add:float32:4x8x32:{NT}": "linear"}}
     _gemm.clear()                                            # as a new process would start
     assert _gemm.choose(4, 8, 32, op="add") == "linear"
@@ -259,8 +260,11 @@ def test_the_real_timers_time_every_candidate():
         assert set(timings) == {"kernel", "torch"} and all(t > 0 for t in timings.values())
 
 
-@pytest.mark.parametrize("text", ["{not json", '{"version": 1}', '[1, 2]',
-                                  '{"version": 1, "key": {"cpu": "elsewhere"}, "choices": {}}',
+CURRENT = {"version": _gemm.CACHE_VERSION, "candidates": list(_gemm.GEMM_PATHS + _gemm.SEQUENCE_IMPLS)}
+
+
+@pytest.mark.parametrize("text", ["{not json", '[1, 2]', json.dumps({**CURRENT}),
+                                  json.dumps({**CURRENT, "key": {"cpu": "elsewhere"}, "choices": {}}),
                                   None])
 def test_a_corrupt_or_foreign_cache_is_ignored_with_a_warning_and_rewritten(text, monkeypatch):
     calls = []
@@ -268,13 +272,32 @@ def test_a_corrupt_or_foreign_cache_is_ignored_with_a_warning_and_rewritten(text
     path = _gemm.cache_path()
     path.parent.mkdir(parents=True)
     if text is None:   # a known shape class mapped to a path that does not exist
-        text = json.dumps({"version": 1, "key": _gemm.machine_key(),
+        text = json.dumps({**CURRENT, "key": _gemm.machine_key(),
                            "choices": {f"gemm:mm:float32:4x8x32:{NT}": "turbo"}})
     path.write_text(text)
     with pytest.warns(RuntimeWarning, match="corrupt GEMM choice cache"):
         assert _gemm.choose(4, 8, 32) == "linear"
     assert len(calls) == 1
     assert json.loads(path.read_text())["choices"] == {f"gemm:mm:float32:4x8x32:{NT}": "linear"}
+
+
+@pytest.mark.parametrize("old", [{"version": 1},
+                                 {"version": _gemm.CACHE_VERSION, "candidates": ["mm", "linear"]}],
+                         ids=["version-1", "other-candidates"])
+def test_a_cache_timed_among_other_candidates_is_timed_again_without_a_warning(old, monkeypatch, recwarn):
+    """A cache from before a path existed kept its choice without ever timing the new path."""
+    calls = []
+    monkeypatch.setattr(_gemm, "_time_gemm", _fake_timer(calls))
+    path = _gemm.cache_path()
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({**old, "key": _gemm.machine_key(),
+                                "choices": {f"gemm:mm:float32:4x8x32:{NT}": "mm"}}))
+    assert _gemm.choose(4, 8, 32) == "linear"                # timed: the fake timer's fastest
+    assert len(calls) == 1
+    assert not [w for w in recwarn if "GEMM choice cache" in str(w.message)]
+    data = json.loads(path.read_text())
+    assert data["candidates"] == CURRENT["candidates"] and data["version"] == _gemm.CACHE_VERSION
+    assert data["choices"] == {f"gemm:mm:float32:4x8x32:{NT}": "linear"}
 
 
 # ------------------------------------------------------------------ overrides and bf16

@@ -24,10 +24,11 @@ on a busy machine, so another path must beat the default (``"mm"``, ``"kernel"``
 
 The choices are cached in ``$MOTIONZOO_CACHE_DIR`` (default ``~/.cache/motionzoo``, the
 position cache's directory) in ``gemm-<digest>.json``, keyed by the CPU model, its ISA flags
-and the torch version (:func:`machine_key`); a corrupt file is ignored with a warning and
-rewritten; delete it to time again. ``MOTIONZOO_GEMM=packed|mm|linear|onednn|bf16`` forces a
-GEMM path and ``MOTIONZOO_LSTM=kernel|torch`` the sequence implementation, for every shape,
-without timing.
+and the torch version (:func:`machine_key`), with the candidates it was timed among: a file
+of another version or other candidates is timed again and rewritten (a path added later is
+then timed too); a corrupt file is ignored with a warning and rewritten; delete it to time
+again. ``MOTIONZOO_GEMM=packed|mm|linear|onednn|bf16`` forces a GEMM path and
+``MOTIONZOO_LSTM=kernel|torch`` the sequence implementation, for every shape, without timing.
 
 Example:
     >>> import torch
@@ -55,7 +56,9 @@ import torch
 GEMM_PATHS = ("packed", "mm", "linear", "onednn", "bf16")
 SEQUENCE_IMPLS = ("kernel", "torch")
 GEMM_ENV, SEQUENCE_ENV = "MOTIONZOO_GEMM", "MOTIONZOO_LSTM"
-CACHE_VERSION = 1
+#: 2: the file records the candidates it was timed among (a cache timed before a path existed
+#: kept choosing without it: oneDNN, 1.3x mm at generation's 32 x 2000 x 4000, was never timed)
+CACHE_VERSION = 2
 #: the ISA flags of /proc/cpuinfo that decide which GEMM is fastest (part of the cache key)
 ISA_FLAGS = ("avx", "avx2", "fma", "avx512f", "avx512bw", "avx512vl", "avx512_vnni",
              "avx512_bf16", "avx512_fp16", "amx_tile", "amx_bf16", "amx_int8", "asimd", "sve")
@@ -236,6 +239,9 @@ def _read_cache(path: Path) -> dict[str, str]:
         return {}
     try:
         data = json.loads(text)
+        if isinstance(data, dict) and (data.get("version") != CACHE_VERSION
+                                       or data.get("candidates") != list(GEMM_PATHS + SEQUENCE_IMPLS)):
+            return {}   # timed by another version or among other candidates: timed again, rewritten
         if data["version"] != CACHE_VERSION or data["key"] != machine_key():
             raise ValueError(f"version/key {data['version']!r}/{data['key']!r}, "
                              f"expected {CACHE_VERSION}/{machine_key()}")
@@ -258,7 +264,8 @@ def _write_cache(choices: dict[str, str]) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_open(path, "w", encoding="utf-8") as handle:
-            json.dump({"version": CACHE_VERSION, "key": machine_key(), "choices": merged},
+            json.dump({"version": CACHE_VERSION, "key": machine_key(),
+                       "candidates": list(GEMM_PATHS + SEQUENCE_IMPLS), "choices": merged},
                       handle, indent=1, sort_keys=True)
     except OSError as error:
         _warn_once(f"write {path}", f"motionzoo: cannot write the GEMM choice cache {path} "
