@@ -88,33 +88,28 @@ def test_float64_and_a_switched_off_op_run_the_unfused_ops(fused_switch):
     assert _fused.usable(x.float()) is None
 
 
-def test_the_switch_refuses_other_values(monkeypatch):
+def test_the_switch_refuses_other_values(monkeypatch, fused_switch):
     monkeypatch.setenv(_fused.ENV, "yes")
-    _fused.lstm_pointwise.cache_clear()
-    try:
-        with pytest.raises(ValueError, match="MOTIONZOO_FUSED must be 0 .off., 1 .on; a failed build is an "
-                                             "error. or auto; found 'yes'"):
-            _fused.lstm_pointwise()
-    finally:
-        _fused.lstm_pointwise.cache_clear()
+    _fused.lstm_pointwise.cache_clear()          # the fixture clears it again afterwards
+    with pytest.raises(ValueError, match="MOTIONZOO_FUSED must be 0 .off., 1 .on; a failed build is an "
+                                         "error. or auto; found 'yes'"):
+        _fused.lstm_pointwise()
 
 
-def test_a_failed_build_warns_and_falls_back_or_raises_when_asked(monkeypatch, tmp_path):
+@pytest.mark.parametrize("setting", ["auto", "1"])
+def test_a_failed_build_warns_and_falls_back_or_raises_when_asked(setting, monkeypatch, tmp_path,
+                                                                   fused_switch):
     monkeypatch.setenv("CXX", str(tmp_path / "no-such-compiler"))
     monkeypatch.setattr(torch.backends.cpu, "get_cpu_capability", lambda: "AVX2")
-    for setting in ("auto", "1"):
-        monkeypatch.setenv(_fused.ENV, setting)
-        _fused.lstm_pointwise.cache_clear()
-        try:
-            if setting == "auto":
-                with pytest.warns(RuntimeWarning, match="unfused pointwise ops: no C\\+\\+ compiler"):
-                    assert _fused.lstm_pointwise() is None
-            else:
-                with pytest.raises(RuntimeError, match="MOTIONZOO_FUSED=1 but the fused LSTM step cannot be "
-                                                       "used: no C\\+\\+ compiler"):
-                    _fused.lstm_pointwise()
-        finally:
-            _fused.lstm_pointwise.cache_clear()
+    monkeypatch.setenv(_fused.ENV, setting)
+    _fused.lstm_pointwise.cache_clear()
+    if setting == "auto":
+        with pytest.warns(RuntimeWarning, match="unfused pointwise ops: no C\\+\\+ compiler"):
+            assert _fused.lstm_pointwise() is None
+    else:
+        with pytest.raises(RuntimeError, match="MOTIONZOO_FUSED=1 but the fused LSTM step cannot be "
+                                               "used: no C\\+\\+ compiler"):
+            _fused.lstm_pointwise()
 
 
 def test_the_build_directory_is_keyed_by_isa_torch_and_source(monkeypatch, tmp_path):

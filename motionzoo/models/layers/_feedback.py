@@ -117,7 +117,7 @@ class _LSTMStep(torch.autograd.Function):
         xh[:, F:].copy_(h)
         g = unroll.forward_gemm(xh)
         ops = _fused.usable(g, c)
-        if ops is not None:   # the pointwise work in one pass (the same float ops)
+        if ops is not None:   # the pointwise work in one pass (same formulas; float32 rounding apart)
             c = c.contiguous()
             h_new, c_new, tc = torch.empty_like(c), torch.empty_like(c), torch.empty_like(c)
             ops.cell_forward(g, c, unroll.bias, h_new, c_new, tc, 2 * U, 3 * U,

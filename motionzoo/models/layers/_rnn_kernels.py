@@ -115,7 +115,7 @@ class LSTMSequence(torch.autograd.Function):
         h, c = h0, c0
         step_mm = StepMatmul(rk, B, op="add")
         ops = _fused.usable(G, c0)
-        if ops is not None:   # each step's pointwise work in one pass (the same float ops)
+        if ops is not None:   # each step's pointwise work in one pass (float32 rounding apart)
             c = c0.contiguous()
             code = _fused.GATE_CODES["clamp" if hard else "sigmoid"]   # hard: 0.2 z + 0.5 is folded in
         for t in range(T):
@@ -177,7 +177,7 @@ class LSTMSequence(torch.autograd.Function):
         dc = dc_last.clone() if dc_last is not None else torch.zeros_like(c0)
         step_mm = StepMatmul(recurrent_kernel.t(), B)  # packed (or contiguous) once, used T times
         ops = _fused.usable(G, dh, dc, *(() if dH is None else (dH,)))
-        if ops is not None:   # each step's six small ops in one pass (the same float ops)
+        if ops is not None:   # each step's six small ops in one pass (the same float ops, in one loop)
             dH = None if dH is None else dH.contiguous()
             dh, dc = dh.contiguous(), dc.contiguous()
             for t in range(T - 1, -1, -1):
