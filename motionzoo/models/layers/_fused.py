@@ -17,8 +17,8 @@ The op is compiled with ``torch.utils.cpp_extension`` (a C++ compiler and ninja 
 the ISA torch runs here (``torch.backends.cpu.get_cpu_capability()``: AVX2 or AVX-512; on other
 CPUs the unfused ops are used), once per machine, into
 ``$MOTIONZOO_CACHE_DIR/extensions`` (default ``~/.cache/motionzoo``), keyed by the ISA, the torch
-version and the source (about 30-40 s the first time, then an import of about 50 ms). Where it cannot be built the
-layers keep their unfused ops, with one warning. ``MOTIONZOO_FUSED=0`` turns it off, ``1``
+version and the source (about 30-40 s the first time, then an import of about 50 ms). Where it
+cannot be built the layers keep their unfused ops, with one warning. ``MOTIONZOO_FUSED=0`` turns it off, ``1``
 makes a failed build an error. Only float32 CPU tensors take it; float64, bfloat16 and CUDA
 tensors run the unfused ops.
 
