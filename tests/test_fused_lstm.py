@@ -133,3 +133,25 @@ def test_a_finished_build_is_imported_from_its_ready_mark_and_a_bad_mark_is_igno
     assert _fused._import_built(tmp_path) is None
     (tmp_path / _fused.READY).unlink()
     assert _fused._import_built(tmp_path) is None             # a build still in progress
+
+
+@needs_build
+def test_a_build_others_can_write_is_not_imported(fused_switch, tmp_path):
+    """The build is code: a library, mark or directory writable by others is refused."""
+    import shutil as sh
+
+    fused_switch(True)
+    assert _fused.lstm_pointwise() is not None
+    built = _fused.build_directory(torch.backends.cpu.get_cpu_capability())
+    copy = tmp_path / "build"
+    sh.copytree(built, copy)
+    copy.chmod(0o700)
+    assert _fused._import_built(copy) is not None                     # private: imported
+    library = copy / (copy / _fused.READY).read_text().strip()
+    library.chmod(0o666)
+    with pytest.raises(PermissionError, match="writable by others; the fused LSTM step is not imported"):
+        _fused._import_built(copy)
+    library.chmod(0o755)
+    copy.chmod(0o777)
+    with pytest.raises(PermissionError, match="is not owned by this user or is writable by others"):
+        _fused._import_built(copy)

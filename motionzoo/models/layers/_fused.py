@@ -17,8 +17,10 @@ The op is compiled with ``torch.utils.cpp_extension`` (a C++ compiler and ninja 
 the ISA torch runs here (``torch.backends.cpu.get_cpu_capability()``: AVX2 or AVX-512; on other
 CPUs the unfused ops are used), once per machine, into
 ``$MOTIONZOO_CACHE_DIR/extensions`` (default ``~/.cache/motionzoo``), keyed by the ISA, the torch
-version and the source (about 30-40 s the first time, then an import of about 50 ms). Where it
-cannot be built the layers keep their unfused ops, with one warning. ``MOTIONZOO_FUSED=0`` turns it off, ``1``
+version and the source (about 30-40 s the first time, then an import of about 50 ms). The build
+is code, so it is created owner-only and imported only while it and its directory are owned by
+this user and writable by no one else. Where it cannot be built or imported the layers keep
+their unfused ops, with one warning. ``MOTIONZOO_FUSED=0`` turns it off, ``1``
 makes a failed build an error. Only float32 CPU tensors take it; float64, bfloat16 and CUDA
 tensors run the unfused ops.
 
@@ -94,7 +96,7 @@ def lstm_pointwise() -> ModuleType | None:
             built = _import_built(directory)
             if built is not None:
                 return built
-            directory.mkdir(parents=True, exist_ok=True)
+            directory.mkdir(mode=0o700, parents=True, exist_ok=True)   # code: private to its owner
             from torch.utils.cpp_extension import load
 
             print(f"motionzoo: building the fused LSTM step for {isa} once (about 40 s) in "
@@ -105,8 +107,8 @@ def lstm_pointwise() -> ModuleType | None:
             # later processes import the library it loaded directly (torch may have versioned its name)
             (directory / READY).write_text(Path(module.__file__).name + "\n")
             return module
-        except Exception as error:   # a compiler error, a read-only cache, ...
-            why = f"the build failed ({type(error).__name__}: {str(error).strip()[:300]})"
+        except Exception as error:   # a compiler error, a read-only cache, a foreign build, ...
+            why = f"the build or its import failed ({type(error).__name__}: {str(error).strip()[:300]})"
     if setting == "1":
         raise RuntimeError(f"motionzoo: {ENV}=1 but the fused LSTM step cannot be used: {why}")
     if isa in ISA_FLAGS:   # CPUs without a build are not told about it every time
@@ -125,6 +127,12 @@ def _import_built(directory: Path) -> ModuleType | None:
     library = directory / ready.read_text().strip()
     if library.parent != directory or library.suffix != ".so" or not library.is_file():
         return None
+    # whoever can write here decides the code imported: only our own, not writable by others
+    for path in (directory, ready, library):
+        if not _private(path):
+            raise PermissionError(f"{path} is not owned by this user or is writable by others; "
+                                  f"the fused LSTM step is not imported from it (remove {directory} "
+                                  f"to build it again)")
     import importlib.util
 
     # the module's name is its file's (PyInit_<name>; torch names a rebuilt one name_v1)
@@ -132,6 +140,11 @@ def _import_built(directory: Path) -> ModuleType | None:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _private(path: Path) -> bool:
+    info = path.stat()
+    return (not hasattr(os, "getuid") or info.st_uid == os.getuid()) and not info.st_mode & 0o022
 
 
 def usable(*tensors: torch.Tensor) -> ModuleType | None:
