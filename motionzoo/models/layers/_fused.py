@@ -11,6 +11,8 @@ are the unfused path's; results agree to float32 rounding (tests/test_fused_lstm
 - ``cell_forward``: the forward of a frame for both gate layouts (the sequence kernel's Keras
   order i, f, c, o and the feedback unroll's i, f, o, c);
 - ``feedback_backward``: the feedback step's backward (dz and the previous cell's gradient);
+- ``sequence_backward_factors``: the sequence kernel's backward factors for all steps (one pass
+  over the saved gates instead of about ten);
 - ``sequence_backward_step``: one step of the sequence kernel's backward loop.
 
 The op is compiled with ``torch.utils.cpp_extension`` (a C++ compiler and ninja are needed) for

@@ -145,7 +145,47 @@ void sequence_backward_step(torch::Tensor k, torch::Tensor od, torch::Tensor f, 
   });
 }
 
+// The sequence kernel's backward factors for every step at once (Keras gate blocks i, f, c, o),
+// in place: G (T, B, 4U) holds the activated gates and becomes K_i = tanh(z_c) g'(i),
+// K_f = c_prev g'(f), K_c = i (1 - tanh(z_c)^2), K_o = tanh(c) g'(o); C (T, B, U) becomes f;
+// OD (T, B, U) gets o (1 - tanh(c)^2). Steps run backwards so C[t - 1] is read before it is
+// overwritten; c0 (B, U) is the cell before step 0.
+void sequence_backward_factors(torch::Tensor G, torch::Tensor C, torch::Tensor TC, torch::Tensor c0,
+                               torch::Tensor OD, int64_t gate) {
+  TORCH_CHECK(G.is_contiguous() && C.is_contiguous() && TC.is_contiguous() && OD.is_contiguous() &&
+              G.scalar_type() == torch::kFloat && C.scalar_type() == torch::kFloat &&
+              TC.scalar_type() == torch::kFloat && OD.scalar_type() == torch::kFloat && G.dim() == 3,
+              "motionzoo fused LSTM step: the saved sequence buffers must be contiguous float32");
+  check(c0, "c0");
+  const int64_t T = G.size(0), B = G.size(1), U = C.size(2);
+  float *Gp = G.data_ptr<float>(), *Cp = C.data_ptr<float>(), *Op = OD.data_ptr<float>();
+  const float *Tp = TC.data_ptr<float>(), *C0 = c0.data_ptr<float>();
+  const int64_t c0s = c0.stride(0);
+  at::parallel_for(0, B, 4, [&](int64_t b0, int64_t b1) {
+    for (int64_t t = T - 1; t >= 0; --t) {
+      for (int64_t b = b0; b < b1; ++b) {
+        float *gi = Gp + (t * B + b) * 4 * U, *gf = gi + U, *gc = gi + 2 * U, *go = gi + 3 * U;
+        float *cp = Cp + (t * B + b) * U, *op = Op + (t * B + b) * U;
+        const float *tp = Tp + (t * B + b) * U;
+        const float* prev = t > 0 ? Cp + ((t - 1) * B + b) * U : C0 + b * c0s;
+        for (int64_t j = 0; j < U; j += Vec::size()) {
+          const int64_t cnt = std::min<int64_t>(Vec::size(), U - j);
+          Vec i = Vec::loadu(gi + j, cnt), f = Vec::loadu(gf + j, cnt), cc = Vec::loadu(gc + j, cnt);
+          Vec o = Vec::loadu(go + j, cnt), tc = Vec::loadu(tp + j, cnt);
+          (o - o * (tc * tc)).store(op + j, cnt);
+          (tc * act_grad(o, gate)).store(go + j, cnt);
+          (act_grad(i, gate) * cc).store(gi + j, cnt);
+          (i - i * (cc * cc)).store(gc + j, cnt);
+          (act_grad(f, gate) * Vec::loadu(prev + j, cnt)).store(gf + j, cnt);
+          f.store(cp + j, cnt);
+        }
+      }
+    }
+  });
+}
+
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
+  m.def("sequence_backward_factors", &sequence_backward_factors);
   m.def("cell_forward", &cell_forward);
   m.def("feedback_backward", &feedback_backward);
   m.def("sequence_backward_step", &sequence_backward_step);

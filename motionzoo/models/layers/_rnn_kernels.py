@@ -160,19 +160,24 @@ class LSTMSequence(torch.autograd.Function):
         # once, in place over the saved buffers, so the sequential loop is six small ops a step:
         #   G's slots become K_i = tanh(z_c) g'(i), K_f = c_prev g'(f), K_c = i (1 - tanh(z_c)^2),
         #   K_o = tanh(c) g'(o); C becomes f; OD = o (1 - tanh(c)^2).
-        OD = torch.addcmul(o, o, TC * TC, value=-1.0)
-        torch.mul(TC, _gate_grad(o, gate), out=o)
-        k_c = torch.addcmul(i, i, cc * cc, value=-1.0)
-        torch.mul(_gate_grad(i, gate), cc, out=i)
-        cc.copy_(k_c)
-        del k_c
-        k_f = _gate_grad(f, gate)
-        k_f[0].mul_(c0)
-        if T > 1:
-            k_f[1:].mul_(C[:-1])
-        C.copy_(f)
-        f.copy_(k_f)
-        del k_f
+        ops = _fused.usable(G, C, TC, c0)
+        if ops is not None and G.is_contiguous() and C.is_contiguous() and TC.is_contiguous():
+            OD = torch.empty_like(TC)   # one pass over the saved buffers instead of about ten
+            ops.sequence_backward_factors(G, C, TC, c0.contiguous(), OD, _fused.GATE_CODES[gate])
+        else:
+            OD = torch.addcmul(o, o, TC * TC, value=-1.0)
+            torch.mul(TC, _gate_grad(o, gate), out=o)
+            k_c = torch.addcmul(i, i, cc * cc, value=-1.0)
+            torch.mul(_gate_grad(i, gate), cc, out=i)
+            cc.copy_(k_c)
+            del k_c
+            k_f = _gate_grad(f, gate)
+            k_f[0].mul_(c0)
+            if T > 1:
+                k_f[1:].mul_(C[:-1])
+            C.copy_(f)
+            f.copy_(k_f)
+            del k_f
         dh = dh_last.clone() if dh_last is not None else torch.zeros_like(h0)
         dc = dc_last.clone() if dc_last is not None else torch.zeros_like(c0)
         step_mm = StepMatmul(recurrent_kernel.t(), B)  # packed (or contiguous) once, used T times
