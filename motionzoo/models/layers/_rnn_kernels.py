@@ -185,18 +185,17 @@ class LSTMSequence(torch.autograd.Function):
         if ops is not None:   # each step's six small ops in one pass (the same float ops, in one loop)
             dH = None if dH is None else dH.contiguous()
             dh, dc = dh.contiguous(), dc.contiguous()
-            for t in range(T - 1, -1, -1):
-                g = G[t]
-                ops.sequence_backward_step(g, OD[t], C[t], dh, None if dH is None else dH[t], dc)
-                dh = step_mm(g)
-        for t in (range(T - 1, -1, -1) if ops is None else ()):
-            if dH is not None:
-                dh.add_(dH[t])
+        for t in range(T - 1, -1, -1):
             g = G[t]
-            dc.addcmul_(dh, OD[t])  # dc_t = dc_next + dh o (1 - tanh(c)^2)
-            g[:, 3 * U :].mul_(dh)  # dz_o
-            g[:, : 3 * U].view(B, 3, U).mul_(dc.unsqueeze(1))  # dz_i, dz_f, dz_c
-            dc.mul_(C[t])  # dc for step t-1: dc_t * f_t
+            if ops is not None:
+                ops.sequence_backward_step(g, OD[t], C[t], dh, None if dH is None else dH[t], dc)
+            else:
+                if dH is not None:
+                    dh.add_(dH[t])
+                dc.addcmul_(dh, OD[t])  # dc_t = dc_next + dh o (1 - tanh(c)^2)
+                g[:, 3 * U :].mul_(dh)  # dz_o
+                g[:, : 3 * U].view(B, 3, U).mul_(dc.unsqueeze(1))  # dz_i, dz_f, dz_c
+                dc.mul_(C[t])  # dc for step t-1: dc_t * f_t
             dh = step_mm(g)  # dh for step t-1
         dZ = G.view(T * B, 4 * U)
         d_x = d_h0 = d_c0 = d_kernel = d_rec = d_bias = None
