@@ -8,7 +8,9 @@ and medians reported, with the ratio to teacher forcing measured in the same run
 Teacher forcing and input noise run whole windows through the fast recurrent kernel; the
 feedback schemes (auto-conditioning, scheduled sampling below ratio 1) step the layers one
 frame at a time, because each input depends on the previous output: one fused autograd node per
-layer and frame, the weight gradients formed once per unroll (``_feedback.FeedbackLSTM``). The
+frame for the whole stack, the weight gradients formed once per unroll
+(``_feedback.FeedbackStack`` over ``_feedback.FeedbackLSTM`` layers; the row "one node per layer
+and frame" is the same step with a node per layer, as before the stacked node). The
 row "per-op step" is the same auto-conditioning through ``MotionLSTM.step``'s autograd ops, the
 path before the fused step. Each frame's pointwise work (gates, cell, and the backward's
 products) is one compiled op where it can be built (``_fused``); the rows "unfused pointwise
@@ -53,6 +55,38 @@ PER_OP = "auto-conditioning 5/10, per-op step"
 UNFUSED = {"teacher forcing, unfused pointwise ops": "teacher forcing",
            "auto-conditioning 5/10, unfused pointwise ops": "auto-conditioning 5/10 (the recipe's)"}
 SCHEMES.update({name: SCHEMES[like] for name, like in UNFUSED.items()})
+#: the same step with one autograd node per layer and frame (before the stacked node)
+PER_LAYER = "auto-conditioning 5/10, one node per layer and frame"
+SCHEMES[PER_LAYER] = SCHEMES["auto-conditioning 5/10 (the recipe's)"]
+
+
+class _PerLayerStack:
+    """``FeedbackStack``'s interface over the layers' own steps: one autograd node each."""
+
+    def __init__(self, layers):
+        self.layers, self.weights = list(layers), layers[0].weights
+
+    def step(self, x, states):
+        new, h = [], x
+        for k, layer in enumerate(self.layers):
+            h, c = layer.step(h, states[2 * k], states[2 * k + 1])
+            new += [h, c]
+        return h, new
+
+
+@contextlib.contextmanager
+def _variant(name: str):
+    """Within: the row's variant of the step (unfused pointwise ops, or a node per layer)."""
+    from motionzoo.models.layers import _feedback
+
+    stack = _feedback.FeedbackStack
+    if name == PER_LAYER:
+        _feedback.FeedbackStack = _PerLayerStack
+    try:
+        with _unfused(name in UNFUSED):
+            yield
+    finally:
+        _feedback.FeedbackStack = stack
 
 
 @contextlib.contextmanager
@@ -133,7 +167,7 @@ def main() -> None:
         if name == PER_OP:
             for layer in models[name].recurrent_layers:
                 layer.feedback_unroll = lambda *_: None
-        with _unfused(name in UNFUSED):
+        with _variant(name):
             models[name].train_on_batch(x, y)       # warm-up
     times: dict[str, list[float]] = {n: [] for n in SCHEMES}
     order = np.random.default_rng(1)
@@ -141,7 +175,7 @@ def main() -> None:
         # a new order each round: the first model after another's steps pays for cold caches
         for name in order.permutation(list(models)):
             model = models[name]
-            with _unfused(name in UNFUSED):
+            with _variant(name):
                 t = time.perf_counter()
                 for _ in range(args.steps):
                     model.train_on_batch(x, y)

@@ -8,7 +8,8 @@ import pytest
 import torch
 
 import motionzoo
-from motionzoo.models.layers._feedback import FeedbackLSTM
+from motionzoo.models.layers import _fused
+from motionzoo.models.layers._feedback import FeedbackLSTM, FeedbackStack
 
 
 def _reference_step(x, h, c, W, U, b, gate):
@@ -80,6 +81,94 @@ def test_auto_conditioning_steps_agree_with_the_per_op_step(gates):
     assert len(fused[1]) == len(plain[1]) == len(model.trainable_weights)
     for a, b in zip(fused[1], plain[1]):
         torch.testing.assert_close(a, b, rtol=2e-4, atol=1e-6)
+
+
+def _stack_run(params, frames, head, gate, stacked, scored):
+    """Two layers fed back through a tanh head: outputs and every gradient."""
+    weights = [[None if p is None else p.clone().requires_grad_(True) for p in layer] for layer in params]
+    x0 = frames.clone().requires_grad_(True)
+    T, B = frames.shape[:2]
+    unrolls = [FeedbackLSTM(*w, gate, steps=T, batch=B) for w in weights]
+    stack = FeedbackStack(unrolls)
+    U = params[0][1].shape[0]
+    states = [torch.zeros(B, U, dtype=frames.dtype)] * 4
+    prev, ys = None, []
+    for t in range(T):
+        x = x0[t] if t % 3 == 0 else prev
+        if stacked:
+            h, states = stack.step(x, states)
+        else:
+            new, h = [], x
+            for k, unroll in enumerate(unrolls):
+                h, c = unroll.step(h, states[2 * k], states[2 * k + 1])
+                new += [h, c]
+            states = new
+        prev = torch.tanh(h @ head)
+        ys.append(prev)
+    y = torch.stack(ys[:scored])
+    (y * torch.linspace(-1, 2, y.numel(), dtype=frames.dtype).view_as(y)).sum().backward()
+    return y.detach(), [None if p is None else p.grad for w in weights for p in w] + [x0.grad]
+
+
+@pytest.mark.parametrize("gate", ["sigmoid", "hard_sigmoid_keras2"])
+@pytest.mark.parametrize("fused", [True, False], ids=["fused op", "torch ops"])
+@pytest.mark.parametrize("scored", [7, 5])   # 5: the last two frames' backward never runs
+def test_a_stack_step_gives_the_per_layer_steps_bit_for_bit(gate, fused, scored, monkeypatch):
+    """One autograd node per frame for the whole stack: the same float ops in the same order as
+    one node per layer and frame, so the same outputs and gradients exactly."""
+    if fused and _fused.lstm_pointwise() is None:
+        pytest.skip("the fused op could not be built here")
+    if not fused:
+        monkeypatch.setattr(_fused, "usable", lambda *tensors: None)
+    torch.manual_seed(1)
+    F, U, B, T = 5, 13, 3, 7
+    params = [[torch.randn(F, 4 * U), torch.randn(U, 4 * U), torch.randn(4 * U)],
+              [torch.randn(U, 4 * U), torch.randn(U, 4 * U), None]]
+    head, frames = torch.randn(U, F), torch.randn(T, B, F)
+    (y_stack, g_stack), (y_layers, g_layers) = (
+        _stack_run(params, frames, head, gate, stacked, scored) for stacked in (True, False))
+    assert torch.equal(y_stack, y_layers)
+    assert len(g_stack) == 7 and g_stack[5] is None   # the second layer has no bias
+    for a, b in zip(g_stack, g_layers):
+        assert (a is None and b is None) or torch.equal(a, b)
+    assert float(g_stack[0].abs().sum()) > 0 and float(g_stack[-1].abs().sum()) > 0
+
+
+def test_a_stack_step_matches_autograd_in_float64():
+    torch.manual_seed(2)
+    F, U, B, T = 4, 6, 2, 6
+    d = torch.float64
+    params = [[torch.randn(F, 4 * U, dtype=d), torch.randn(U, 4 * U, dtype=d), torch.randn(4 * U, dtype=d)],
+              [torch.randn(U, 4 * U, dtype=d), torch.randn(U, 4 * U, dtype=d), torch.randn(4 * U, dtype=d)]]
+    head, frames = torch.randn(U, F, dtype=d), torch.randn(T, B, F, dtype=d)
+    y, grads = _stack_run(params, frames, head, "sigmoid", True, T)
+    weights = [[p.clone().requires_grad_(True) for p in layer] for layer in params]
+    x0 = frames.clone().requires_grad_(True)
+    states = [torch.zeros(B, U, dtype=d)] * 4
+    prev, ys = None, []
+    for t in range(T):
+        h = x0[t] if t % 3 == 0 else prev
+        new = []
+        for k, (W, Uk, b) in enumerate(weights):
+            h, c = _reference_step(h, states[2 * k], states[2 * k + 1], W, Uk, b, "sigmoid")
+            new += [h, c]
+        states = new
+        prev = torch.tanh(h @ head)
+        ys.append(prev)
+    ref = torch.stack(ys)
+    (ref * torch.linspace(-1, 2, ref.numel(), dtype=d).view_as(ref)).sum().backward()
+    torch.testing.assert_close(y, ref.detach(), rtol=1e-12, atol=1e-12)
+    for a, b in zip(grads, [p.grad for w in weights for p in w] + [x0.grad]):
+        torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-12)
+
+
+def test_a_stack_step_wants_two_states_per_layer():
+    W, U = torch.randn(3, 8, requires_grad=True), torch.randn(2, 8, requires_grad=True)
+    stack = FeedbackStack([FeedbackLSTM(W, U, None, "sigmoid", steps=2, batch=1)])
+    with pytest.raises(ValueError, match="2 states expected .* found 3"):
+        stack.step(torch.randn(1, 3), [torch.zeros(1, 2)] * 3)
+    with pytest.raises(ValueError, match="no layers"):
+        FeedbackStack([])
 
 
 def test_an_unroll_serves_one_backward_and_counts_its_steps():

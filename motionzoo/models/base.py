@@ -418,11 +418,15 @@ class MotionModel(keras.Model):
         batch, steps = int(inputs.shape[0]), int(inputs.shape[1])
         states = self.get_initial_state(batch)
         outputs, params, previous = [], [], None
-        # one fused autograd node per layer and frame, weight gradients formed once per unroll
+        # one fused autograd node per frame for the whole stack, weight gradients formed once
+        # per unroll (None: some layer has no fused step; the layers' own steps run)
         unrolls = [getattr(layer, "feedback_unroll", lambda *_: None)(steps, batch)
                    for layer in self.recurrent_layers]
-        if any(u is None for u in unrolls) or len(states) != 2 * len(unrolls):
-            unrolls = None
+        stack = None
+        if unrolls and all(u is not None for u in unrolls) and len(states) == 2 * len(unrolls):
+            from motionzoo.models.layers._feedback import FeedbackStack
+
+            stack = FeedbackStack(unrolls)
         head = self._feedback_head() or self._head_output
         for t in range(steps):
             frame = inputs[:, t]
@@ -435,14 +439,10 @@ class MotionModel(keras.Model):
                     frame = keras.ops.where(real, frame, previous)
             step_in = frame if condition is None else self._with_condition(
                 frame, condition if len(condition.shape) == 2 else condition[:, t])
-            if unrolls is None:
+            if stack is None:
                 h, states = self._step_layers(step_in, states, record_grad=True)
             else:
-                h, new = keras.ops.cast(step_in, unrolls[0].weights.dtype), []
-                for k, unroll in enumerate(unrolls):
-                    h, c = unroll.step(h, states[2 * k], states[2 * k + 1])
-                    new += [h, c]
-                states = new
+                h, states = stack.step(keras.ops.cast(step_in, stack.weights.dtype), states)
             previous, p = head(h, frame)
             outputs.append(previous)
             params.append(p)

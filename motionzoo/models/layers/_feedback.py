@@ -13,6 +13,11 @@ gradients are then formed once, after the last step's backward, as ``[dW; dU] = 
 and ``db = sum(dZ)`` over all steps (reduction ``T * B``) by :class:`_WeightGrads`, which
 autograd runs after every step because each step consumes its token.
 
+:class:`FeedbackStack` steps all layers of a model in one autograd node per frame (the same
+float ops in the same order as a node per layer, so the same results bit for bit): a node costs
+its dispatch in forward and backward, about 6% of an auto-conditioned ``lstm3_long_small`` step
+with a node per layer and frame.
+
 Inside an unroll the gate columns are ordered (i, f, o, c) rather than Keras's (i, f, c, o), so
 the three gates are one activation call and the candidate one tanh; the weight gradients are
 put back in Keras's order. Supported: the cell activation tanh, gates ``sigmoid`` /
@@ -100,65 +105,55 @@ class _WeightGrads(torch.autograd.Function):
         return d_kernel, d_rec, d_bias, None
 
 
-class _LSTMStep(torch.autograd.Function):
-    """One LSTM step, gate columns (i, f, o, c): ``[x, h] @ [W; U] + b`` as one GEMM;
-    the weight gradients go to the unroll's store."""
+def _step_forward(unroll, x, h, c):
+    """One layer's step, gate columns (i, f, o, c): ``[x, h] @ [W; U] + b`` as one GEMM.
+    Returns ``h_new, c_new, (c, g, tanh(c_new)), t``; ``[x, h]`` goes to the unroll's store."""
+    U, s = unroll.units, unroll.store
+    t = s.steps
+    if s.xh is None or t >= s.xh.shape[0]:
+        raise RuntimeError(f"FeedbackLSTM: step {t + 1} of an unroll of {unroll.steps} steps")
+    s.steps += 1
+    F = x.shape[1]
+    xh = s.xh[t]
+    xh[:, :F].copy_(x)
+    xh[:, F:].copy_(h)
+    g = unroll.forward_gemm(xh)
+    ops = _fused.usable(g, c)
+    if ops is not None:   # the pointwise work in one pass (same formulas; float32 rounding apart)
+        c = c.contiguous()
+        h_new, c_new, tc = torch.empty_like(c), torch.empty_like(c), torch.empty_like(c)
+        ops.cell_forward(g, c, unroll.bias, h_new, c_new, tc, 2 * U, 3 * U, _fused.GATE_CODES[unroll.gate])
+    else:
+        if unroll.bias is not None:
+            g.add_(unroll.bias)
+        _gate_(g[:, :3 * U], unroll.gate)                 # i, f, o
+        g[:, 3 * U:].tanh_()                              # the candidate
+        c_new = torch.mul(g[:, U:2 * U], c).addcmul_(g[:, :U], g[:, 3 * U:])
+        tc = torch.tanh(c_new)
+        h_new = g[:, 2 * U:3 * U] * tc
+    # xh stays in the store (read back by index: its buffer is written by later steps)
+    return h_new, c_new, (c, g, tc), t
 
-    @staticmethod
-    def forward(ctx, x, h, c, token, unroll):
-        U, s = unroll.units, unroll.store
-        t = s.steps
-        if s.xh is None or t >= s.xh.shape[0]:
-            raise RuntimeError(f"FeedbackLSTM: step {t + 1} of an unroll of {unroll.steps} steps")
-        s.steps += 1
-        F = x.shape[1]
-        xh = s.xh[t]
-        xh[:, :F].copy_(x)
-        xh[:, F:].copy_(h)
-        g = unroll.forward_gemm(xh)
-        ops = _fused.usable(g, c)
-        if ops is not None:   # the pointwise work in one pass (same formulas; float32 rounding apart)
-            c = c.contiguous()
-            h_new, c_new, tc = torch.empty_like(c), torch.empty_like(c), torch.empty_like(c)
-            ops.cell_forward(g, c, unroll.bias, h_new, c_new, tc, 2 * U, 3 * U,
-                             _fused.GATE_CODES[unroll.gate])
-        else:
-            if unroll.bias is not None:
-                g.add_(unroll.bias)
-            _gate_(g[:, :3 * U], unroll.gate)                 # i, f, o
-            g[:, 3 * U:].tanh_()                              # the candidate
-            c_new = torch.mul(g[:, U:2 * U], c).addcmul_(g[:, :U], g[:, 3 * U:])
-            tc = torch.tanh(c_new)
-            h_new = g[:, 2 * U:3 * U] * tc
-        ctx.unroll, ctx.t = unroll, t
-        ctx.set_materialize_grads(False)
-        # xh lives in the store (read back by index: its buffer is written by later steps)
-        ctx.save_for_backward(c, g, tc)
-        return h_new, c_new
 
-    @staticmethod
-    @once_differentiable
-    def backward(ctx, dh, dc):
-        c, g, tc = ctx.saved_tensors
-        unroll = ctx.unroll
-        if unroll.store.consumed:
-            raise _consumed_error()
-        gate, U = unroll.gate, unroll.units
-        needs = ctx.needs_input_grad
-        ops = _fused.usable(g, *(d for d in (dh, dc) if d is not None))
-        if ops is not None:   # dz and the previous cell's gradient in one pass
-            dz = unroll.store.dz[ctx.t]
-            unroll.store.ran[ctx.t] = True
-            d_c = torch.empty_like(c)
-            ops.feedback_backward(g, c, tc, None if dh is None else dh.contiguous(),
-                                  None if dc is None else dc.contiguous(), dz, d_c, _fused.GATE_CODES[gate])
-            return _LSTMStep._input_grads(unroll, dz, d_c, needs)
+def _step_backward(unroll, t, saved, dh, dc, need_x, need_h, need_c):
+    """The gradients ``(d_x, d_h, d_c)`` of step ``t`` (None where not needed) from the incoming
+    ``dh``, ``dc`` (either may be None: zero); writes the step's ``dz`` into the store."""
+    c, g, tc = saved
+    if unroll.store.consumed:
+        raise _consumed_error()
+    gate, U = unroll.gate, unroll.units
+    dz = unroll.store.dz[t]                                    # written in place
+    unroll.store.ran[t] = True
+    ops = _fused.usable(g, *(d for d in (dh, dc) if d is not None))
+    if ops is not None:   # dz and the previous cell's gradient in one pass
+        d_c = torch.empty_like(c)
+        ops.feedback_backward(g, c, tc, None if dh is None else dh.contiguous(),
+                              None if dc is None else dc.contiguous(), dz, d_c, _fused.GATE_CODES[gate])
+    else:
         i, f, o, cc = g[:, :U], g[:, U:2 * U], g[:, 2 * U:3 * U], g[:, 3 * U:]
         dh = torch.zeros_like(tc) if dh is None else dh
         od = torch.addcmul(o, o, tc * tc, value=-1.0)                # o (1 - tanh(c)^2)
         dct = dh * od if dc is None else torch.addcmul(dc, dh, od)
-        dz = unroll.store.dz[ctx.t]                                    # written in place
-        unroll.store.ran[ctx.t] = True
         torch.mul(dct, cc, out=dz[:, :U])
         torch.mul(dct, c, out=dz[:, U:2 * U])
         torch.mul(dh, tc, out=dz[:, 2 * U:3 * U])
@@ -171,18 +166,73 @@ class _LSTMStep(torch.autograd.Function):
             d[:, :3 * U] = _gate_grad(g[:, :3 * U], gate)
             torch.addcmul(torch.ones_like(cc), cc, cc, value=-1.0, out=d[:, 3 * U:])
         dz.mul_(d)
-        return _LSTMStep._input_grads(unroll, dz, dct * f if needs[2] else None, needs)
+        d_c = dct * f if need_c else None
+    d_x = d_h = None
+    if need_x or need_h:
+        d_xh = unroll.backward_gemm(dz)                 # (B, F + U): [dx, dh]
+        F = d_xh.shape[1] - U
+        d_x = d_xh[:, :F] if need_x else None
+        d_h = d_xh[:, F:] if need_h else None
+    return d_x, d_h, d_c if need_c else None
+
+
+class _LSTMStep(torch.autograd.Function):
+    """One layer's step as one autograd node; the weight gradients go to the unroll's store."""
 
     @staticmethod
-    def _input_grads(unroll, dz, d_c, needs):
-        d_x = d_h = None
-        if needs[0] or needs[1]:
-            d_xh = unroll.backward_gemm(dz)                 # (B, F + U): [dx, dh]
-            F = d_xh.shape[1] - unroll.units
-            d_x = d_xh[:, :F] if needs[0] else None
-            d_h = d_xh[:, F:] if needs[1] else None
-        d_token = dz.new_zeros(()) if needs[3] else None   # lets the token's backward run
-        return d_x, d_h, d_c if needs[2] else None, d_token, None
+    def forward(ctx, x, h, c, token, unroll):
+        h_new, c_new, saved, t = _step_forward(unroll, x, h, c)
+        ctx.unroll, ctx.t = unroll, t
+        ctx.set_materialize_grads(False)
+        ctx.save_for_backward(*saved)
+        return h_new, c_new
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, dh, dc):
+        needs = ctx.needs_input_grad
+        d_x, d_h, d_c = _step_backward(ctx.unroll, ctx.t, ctx.saved_tensors, dh, dc, *needs[:3])
+        d_token = ctx.saved_tensors[1].new_zeros(()) if needs[3] else None   # lets the token's backward run
+        return d_x, d_h, d_c, d_token, None
+
+
+class _StackStep(torch.autograd.Function):
+    """One frame through every layer of a :class:`FeedbackStack` as one autograd node.
+
+    Inputs ``(stack, x, h_0, c_0, ..., h_{L-1}, c_{L-1}, token_0, ..., token_{L-1})``; outputs
+    the new states in the same order (the top layer's ``h`` is the frame's output)."""
+
+    @staticmethod
+    def forward(ctx, stack, x, *states_and_tokens):
+        layers = stack.layers
+        saved, steps, out, h = [], [], [], x
+        for k, unroll in enumerate(layers):
+            h, c, kept, t = _step_forward(unroll, h, states_and_tokens[2 * k], states_and_tokens[2 * k + 1])
+            saved += kept
+            steps.append(t)
+            out += [h, c]
+        ctx.stack, ctx.steps = stack, steps
+        ctx.set_materialize_grads(False)
+        ctx.save_for_backward(*saved)
+        return tuple(out)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, *grads):
+        layers = ctx.stack.layers
+        saved, needs, L = ctx.saved_tensors, ctx.needs_input_grad, len(ctx.stack.layers)
+        d_states: list = [None] * (2 * L)
+        d_below = None   # the gradient of the layer below's h from this frame's layer above
+        for k in range(L - 1, -1, -1):
+            dh, dc = grads[2 * k], grads[2 * k + 1]
+            if d_below is not None:
+                dh = d_below if dh is None else dh + d_below
+            need_x = needs[1] if k == 0 else True
+            d_below, d_states[2 * k], d_states[2 * k + 1] = _step_backward(
+                layers[k], ctx.steps[k], saved[3 * k:3 * k + 3], dh, dc,
+                need_x, needs[2 + 2 * k], needs[3 + 2 * k])
+        tokens = [saved[0].new_zeros(()) if n else None for n in needs[2 + 2 * L:]]
+        return (None, d_below, *d_states, *tokens)
 
 
 class FeedbackLSTM:
@@ -229,3 +279,44 @@ class FeedbackLSTM:
     def step(self, x: torch.Tensor, h: torch.Tensor, c: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(h_t, c_t)`` of one frame ``x`` (B, F) from the states ``h``, ``c`` (B, U)."""
         return _LSTMStep.apply(x, h, c, self.token, self)
+
+
+class FeedbackStack:
+    """Stacked :class:`FeedbackLSTM` layers stepped together: one autograd node per frame.
+
+    A node per layer and frame costs its own dispatch in forward and backward; one node for the
+    whole stack keeps the same float ops (the same products, in the same order) and the same
+    stores, so the results are those of the per-layer steps, and an auto-conditioned
+    ``lstm3_long_small`` step is 1.06x faster (``benchmarks/training_schemes.py``).
+
+    Args:
+        layers: the layers' unrolls, bottom first (each feeds the next).
+
+    Example:
+        >>> import torch
+        >>> def layer(F, U):
+        ...     return FeedbackLSTM(torch.randn(F, 4 * U, requires_grad=True),
+        ...                         torch.randn(U, 4 * U, requires_grad=True), None, "sigmoid", 3, 2)
+        >>> stack = FeedbackStack([layer(3, 4), layer(4, 4)])
+        >>> states = [torch.zeros(2, 4)] * 4
+        >>> for t in range(3):
+        ...     h, states = stack.step(torch.randn(2, 3), states)
+        >>> h.sum().backward(); stack.layers[0].token.grad_fn is not None
+        True
+    """
+
+    def __init__(self, layers: list[FeedbackLSTM]) -> None:
+        if not layers:
+            raise ValueError("FeedbackStack: no layers")
+        self.layers = list(layers)
+        self.weights = self.layers[0].weights   # dtype of the steps (the caller casts frames to it)
+
+    def step(self, x: torch.Tensor, states: list[torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """``(h, new_states)`` of one frame ``x`` (B, F): ``states`` are ``[h_0, c_0, h_1, ...]``,
+        bottom first, and ``h`` is the top layer's output."""
+        if len(states) != 2 * len(self.layers):
+            raise ValueError(f"FeedbackStack: {2 * len(self.layers)} states expected (h, c per layer); "
+                             f"found {len(states)}")
+        new = list(_StackStep.apply(self, x, *states, *(layer.token for layer in self.layers)))
+        return new[-2], new
+
