@@ -313,7 +313,9 @@ def test_verbose_2_into_a_file_writes_lines_not_progress_bars(tmp_path, syntheti
     import sys
 
     log = tmp_path / "log"
-    env = {**os.environ, "MOTIONZOO_CACHE_DIR": str(tmp_path / "cache")}   # the files are parsed
+    # a fresh cache, so the files are parsed; the fused LSTM op off, as it would be built again
+    # there (about 30 s) and this test is about the log's lines
+    env = {**os.environ, "MOTIONZOO_CACHE_DIR": str(tmp_path / "cache"), "MOTIONZOO_FUSED": "0"}
     with open(log, "wb") as out:
         rc = subprocess.run([sys.executable, "-m", "motionzoo", "train", "lstm1_small", "--data",
                              *synthetic_paths, "--out", str(tmp_path / "r"), "--epochs", "2",
