@@ -7,10 +7,11 @@ and medians reported, with the ratio to teacher forcing measured in the same run
 
 Teacher forcing and input noise run whole windows through the fast recurrent kernel; the
 feedback schemes (auto-conditioning, scheduled sampling below ratio 1) step the layers one
-frame at a time, because each input depends on the previous output: one fused autograd node per
-frame for the whole stack, the weight gradients formed once per unroll
-(``_feedback.FeedbackStack`` over ``_feedback.FeedbackLSTM`` layers; the row "one node per layer
-and frame" is the same step with a node per layer, as before the stacked node). The
+frame at a time, because each input depends on the previous output: the whole unroll (every
+frame, every layer and a linear head) is one autograd node, the weight gradients formed once per
+unroll (``_feedback.FeedbackStack.sequence`` over ``_feedback.FeedbackLSTM`` layers). The rows
+"one node per frame" and "one node per layer and frame" are the same step as it ran before
+(a node per frame for the stack, the head through autograd; then a node per layer too). The
 row "per-op step" is the same auto-conditioning through ``MotionLSTM.step``'s autograd ops, the
 path before the fused step. Each frame's pointwise work (gates, cell, and the backward's
 products) is one compiled op where it can be built (``_fused``); the rows "unfused pointwise
@@ -18,8 +19,9 @@ ops" are the same steps with that work as separate torch ops, timed in the same 
 
 The GEMM bound: the step's matmul FLOPs (forward, and twice that backward) at the rate of this
 machine's fastest per-frame GEMM (``_gemm.StepGemm``) at the layers' shapes
-(batch x (inputs + units) x 4 units), measured in the same run; printed with the ISA and the
-2048^3 peak.
+(batch x (inputs + units) x 4 units), timed in every round (the machine's speed drifts); printed
+with the ISA and the 2048^3 peak. The ratio to teacher forcing and the share of the bound are
+medians of each round's own.
 
 Run:
     python benchmarks/training_schemes.py [--units 256] [--window 60] [--batch 64] [--rounds 5]
@@ -55,9 +57,11 @@ PER_OP = "auto-conditioning 5/10, per-op step"
 UNFUSED = {"teacher forcing, unfused pointwise ops": "teacher forcing",
            "auto-conditioning 5/10, unfused pointwise ops": "auto-conditioning 5/10 (the recipe's)"}
 SCHEMES.update({name: SCHEMES[like] for name, like in UNFUSED.items()})
-#: the same step with one autograd node per layer and frame (before the stacked node)
+#: the same step with one autograd node per frame (before the whole unroll's one node), and
+#: with one per layer and frame (before the stacked node)
+PER_FRAME = "auto-conditioning 5/10, one node per frame"
 PER_LAYER = "auto-conditioning 5/10, one node per layer and frame"
-SCHEMES[PER_LAYER] = SCHEMES["auto-conditioning 5/10 (the recipe's)"]
+SCHEMES[PER_FRAME] = SCHEMES[PER_LAYER] = SCHEMES["auto-conditioning 5/10 (the recipe's)"]
 
 
 class _PerLayerStack:
@@ -77,16 +81,19 @@ class _PerLayerStack:
 @contextlib.contextmanager
 def _variant(name: str):
     """Within: the row's variant of the step (unfused pointwise ops, or a node per layer)."""
+    from motionzoo.models import base
     from motionzoo.models.layers import _feedback
 
-    stack = _feedback.FeedbackStack
+    stack, whole = _feedback.FeedbackStack, base.MotionModel._whole_unroll_head
+    if name in (PER_FRAME, PER_LAYER):
+        base.MotionModel._whole_unroll_head = lambda *args: None
     if name == PER_LAYER:
         _feedback.FeedbackStack = _PerLayerStack
     try:
         with _unfused(name in UNFUSED):
             yield
     finally:
-        _feedback.FeedbackStack = stack
+        _feedback.FeedbackStack, base.MotionModel._whole_unroll_head = stack, whole
 
 
 @contextlib.contextmanager
@@ -169,9 +176,18 @@ def main() -> None:
                 layer.feedback_unroll = lambda *_: None
         with _variant(name):
             models[name].train_on_batch(x, y)       # warm-up
+    # the GEMM bound of one training step: forward matmuls once, backward twice, at the rate of
+    # the per-frame GEMMs timed in every round (this machine's speed drifts from minute to minute)
+    U, B, T = args.units, args.batch, args.window
+    widths = [int(layer.cell.kernel.shape[0]) for layer in models["teacher forcing"].recurrent_layers]
+    flops = sum(2 * B * T * (F + U) * 4 * U for F in widths) * 3
     times: dict[str, list[float]] = {n: [] for n in SCHEMES}
+    bounds, all_rates = [], []
     order = np.random.default_rng(1)
     for _ in range(args.rounds):
+        rates = [_gemm_rate(B, F + U, 4 * U, reps=50) for F in widths]
+        all_rates.append(rates)
+        bounds.append(sum(2 * B * T * (F + U) * 4 * U * 3 / (r * 1e9) for F, r in zip(widths, rates)))
         # a new order each round: the first model after another's steps pays for cold caches
         for name in order.permutation(list(models)):
             model = models[name]
@@ -180,28 +196,25 @@ def main() -> None:
                 for _ in range(args.steps):
                     model.train_on_batch(x, y)
                 times[name].append((time.perf_counter() - t) / args.steps)
-    base = statistics.median(times["teacher forcing"])
-    # the GEMM bound of one training step: forward matmuls once, backward twice
-    U, B, T = args.units, args.batch, args.window
-    model = models["teacher forcing"]
-    widths = [int(layer.cell.kernel.shape[0]) for layer in model.recurrent_layers]
-    flops = sum(2 * B * T * (F + U) * 4 * U for F in widths) * 3
-    rates = [_gemm_rate(B, F + U, 4 * U) for F in widths]
-    bound = sum(2 * B * T * (F + U) * 4 * U * 3 / (r * 1e9) for F, r in zip(widths, rates))
+    bound = statistics.median(bounds)
+    rates = [statistics.median(r[k] for r in all_rates) for k in range(len(widths))]
     print(f"LSTM3 {U} units, window {T}, batch {B}, {args.features} features; median of "
           f"{args.rounds} rounds x {args.steps} steps; ISA {_isa()}, {torch_threads()} threads, "
           f"float32 peak {_peak():.0f} GFLOP/s (2048^3); per-frame GEMM "
           + ", ".join(f"{B}x{F + U}x{4 * U} {r:.0f}" for F, r in zip(widths, rates))
-          + f" GFLOP/s; {flops / 1e9:.1f} GFLOP a step, GEMM bound {bound:.3f} s")
+          + f" GFLOP/s (medians of the rounds); {flops / 1e9:.1f} GFLOP a step, GEMM bound {bound:.3f} s "
+          f"({min(bounds):.3f}-{max(bounds):.3f} over the rounds)")
     from motionzoo.models.layers import _fused
 
     print("fused pointwise LSTM step: " + ("built for " + _isa() if _fused.lstm_pointwise() is not None
                                           else "not available (the unfused rows are the same steps)"))
     print("| scheme | s / step | x teacher forcing | of the GEMM bound |")
     print("|---|---:|---:|---:|")
-    for name in SCHEMES:
-        med = statistics.median(times[name])
-        print(f"| {name} | {med:.3f} | {med / base:.2f} | {bound / med:.0%} |")
+    base = times["teacher forcing"]
+    for name in SCHEMES:   # ratios and shares: medians of the rounds' own
+        ratio = statistics.median(t / b for t, b in zip(times[name], base))
+        share = statistics.median(b / t for t, b in zip(times[name], bounds))
+        print(f"| {name} | {statistics.median(times[name]):.3f} | {ratio:.2f} | {share:.0%} |")
 
 
 def torch_threads() -> int:

@@ -196,9 +196,11 @@ def test_layers_outside_the_kernel_keep_the_per_op_step():
     assert all(layer.feedback_unroll(10, 2) is None for layer in model.recurrent_layers)
 
 
-def test_the_unroll_computes_a_dense_head_as_keras_does_bit_for_bit():
+def test_the_unroll_computes_a_dense_head_as_keras_does_bit_for_bit(monkeypatch):
     """The feedback unroll's head runs as torch ops (a Keras layer call a frame cost more than
-    its product): the same losses and weights as through the Keras Dense call."""
+    its product): the same losses and weights as through the Keras Dense call (frame by frame;
+    the whole-unroll node, which sums the head's weight gradient in one product, is off here)."""
+    monkeypatch.setattr(motionzoo.models.MotionModel, "_whole_unroll_head", lambda *args: None)
     rng = np.random.default_rng(0)
     x = rng.normal(size=(8, 20, 12)).astype("float32")
     y = rng.normal(size=x.shape).astype("float32")
@@ -224,3 +226,109 @@ def test_a_stochastic_head_keeps_its_keras_calls():
                             output_head="gaussian")
     model(np.zeros((2, 20, 12), dtype="float32"))
     assert model._feedback_head() is None
+
+
+def _sequence_reference(params, head, frames, real, residual):
+    """The feedback unroll through plain autograd ops, frame by frame."""
+    kernel, bias = head
+    B, T, _ = frames.shape
+    U = params[0][1].shape[0]
+    states = [torch.zeros(B, U, dtype=frames.dtype)] * (2 * len(params))
+    prev, ys = None, []
+    for t in range(T):
+        x = frames[:, t]
+        if t > 0 and real[t] is not True:
+            x = prev if real[t] is False else torch.where(real[t], x, prev)
+        h, new = x, []
+        for k, (W, Uk, b) in enumerate(params):
+            h, c = _reference_step(h, states[2 * k], states[2 * k + 1], W, Uk, b, "sigmoid")
+            new += [h, c]
+        states = new
+        y = h @ kernel + bias
+        prev = x + y if residual else y
+        ys.append(prev)
+    return torch.stack(ys, dim=1)
+
+
+@pytest.mark.parametrize("residual", [True, False])
+@pytest.mark.parametrize("pattern", ["auto-conditioning", "per sequence"])
+def test_the_whole_unroll_matches_autograd_in_float64(residual, pattern):
+    """FeedbackStack.sequence (every frame in one node, the head's weight gradient in one
+    product): outputs and the gradients of the layers, the head and the real frames."""
+    torch.manual_seed(3)
+    d, F, U, B, T = torch.float64, 5, 6, 3, 8
+    shapes = [(F, U), (U, U)]
+    params = [[torch.randn(i, 4 * U, dtype=d), torch.randn(U, 4 * U, dtype=d), torch.randn(4 * U, dtype=d)]
+              for i, _ in shapes]
+    head = [torch.randn(U, F, dtype=d) * 0.3, torch.randn(F, dtype=d)]
+    frames = torch.randn(B, T, F, dtype=d)
+    if pattern == "auto-conditioning":
+        real = [True, True, False, False, True, False, False, False]
+    else:
+        gen = torch.Generator().manual_seed(0)
+        real = [True] + [torch.rand(B, 1, generator=gen) < 0.5 for _ in range(T - 1)]
+        assert any(bool(r.any()) and not bool(r.all()) for r in real[1:])
+    weight = torch.linspace(-1, 2, B * T * F, dtype=d).view(B, T, F)
+    results = []
+    for whole in (True, False):
+        ps = [[p.clone().requires_grad_(True) for p in layer] for layer in params]
+        hd = [p.clone().requires_grad_(True) for p in head]
+        x = frames.clone().requires_grad_(True)
+        if whole:
+            stack = FeedbackStack([FeedbackLSTM(*p, "sigmoid", steps=T, batch=B) for p in ps])
+            y = stack.sequence(x, real, hd[0], hd[1], residual, [torch.zeros(B, U, dtype=d)] * 4)
+        else:
+            y = _sequence_reference(ps, hd, x, real, residual)
+        (y * weight).sum().backward()
+        grads = [p.grad for layer in ps for p in layer] + [g.grad for g in hd] + [x.grad]
+        results.append((y.detach(), grads))
+    torch.testing.assert_close(results[0][0], results[1][0], rtol=1e-12, atol=1e-12)
+    for a, b in zip(results[0][1], results[1][1]):
+        torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-12)
+    assert float(results[0][1][-1].abs().sum()) > 0   # the real frames got their gradient
+
+
+@pytest.mark.parametrize("scheme", [{}, {"scheme": "scheduled_sampling", "teacher_forcing_start": 0.5,
+                                         "teacher_forcing_end": 0.5}], ids=["auto-conditioning", "scheduled"])
+@pytest.mark.parametrize("residual", [True, False])
+def test_a_training_step_through_the_whole_unroll_matches_the_frame_by_frame_one(scheme, residual):
+    """The model's feedback unroll as one node gives the per-frame path's predictions bit for
+    bit, and its gradients to float32 rounding (the head's weight gradient is one product)."""
+    from motionzoo.models import MotionModel
+
+    x, y = torch.randn(4, 10, 9), torch.randn(4, 10, 9)
+    results = []
+    for whole in (True, False):
+        keras.utils.set_random_seed(5)
+        model = _ac_model(residual=residual, **scheme)
+        model(x[:, :2])
+        if not whole:
+            model._whole_unroll_head = lambda *args: None
+        else:
+            calls = []
+            found = MotionModel._whole_unroll_head
+            model._whole_unroll_head = lambda *args: calls.append(found(model, *args)) or calls[-1]
+        keras.utils.set_random_seed(6)   # scheduled sampling's coins: the same stream both times
+        results.append(_loss_and_grads(model, x, y))
+        if whole:
+            assert calls and calls[0] is not None
+    assert torch.equal(results[0][0], results[1][0])
+    for a, b in zip(results[0][1], results[1][1]):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-7)
+
+
+def test_labels_or_a_stochastic_head_keep_the_frame_by_frame_unroll():
+    model = motionzoo.build("lstm3_long_small", input_dim=12, units=16, window=20, bone_loss=0.0,
+                            output_head="gaussian")
+    model(np.zeros((2, 20, 12), dtype="float32"))
+    stack = FeedbackStack([layer.feedback_unroll(20, 2) for layer in model.recurrent_layers])
+    states = model.get_initial_state(2)
+    frames = torch.zeros(2, 20, 12)
+    assert model._whole_unroll_head(stack, model._feedback_head(), None, states, frames) is None
+    plain = _ac_model()
+    plain(torch.zeros(2, 10, 9))
+    stack = FeedbackStack([layer.feedback_unroll(10, 2) for layer in plain.recurrent_layers])
+    head = plain._feedback_head()
+    assert plain._whole_unroll_head(stack, head, None, plain.get_initial_state(2), torch.zeros(2, 10, 9))
+    assert plain._whole_unroll_head(stack, head, torch.zeros(2, 4), plain.get_initial_state(2),
+                                    torch.zeros(2, 10, 9)) is None

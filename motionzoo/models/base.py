@@ -427,7 +427,13 @@ class MotionModel(keras.Model):
             from motionzoo.models.layers._feedback import FeedbackStack
 
             stack = FeedbackStack(unrolls)
-        head = self._feedback_head() or self._head_output
+        head = self._feedback_head()
+        whole = self._whole_unroll_head(stack, head, condition, states, inputs)
+        if whole is not None:   # every frame in one autograd node (no node per frame at all)
+            real = [True] + [scheme.uses_real_frame(t) if scheme.scheme == "auto_conditioning"
+                             else keras.random.uniform((batch, 1)) < ratio for t in range(1, steps)]
+            return stack.sequence(inputs, real, *whole, self.residual, states), None
+        head = head or self._head_output
         for t in range(steps):
             frame = inputs[:, t]
             if t > 0:
@@ -448,6 +454,21 @@ class MotionModel(keras.Model):
             params.append(p)
         stacked = None if params[0] is None else keras.ops.stack(params, axis=1)
         return keras.ops.stack(outputs, axis=1), stacked
+
+    def _whole_unroll_head(self, stack, head, condition, states, inputs):
+        """``(kernel, bias)`` of the one linear Dense head when the whole feedback unroll can run
+        as one node (:meth:`._feedback.FeedbackStack.sequence`), else None: the fused stack,
+        the head as torch ops, no labels, constant initial states, float32 frames and weights."""
+        if stack is None or head is None or condition is not None or len(self.head_layers) != 1:
+            return None
+        dense = self.head_layers[0]
+        if dense.activation is not keras.activations.linear or any(
+                getattr(s, "requires_grad", False) for s in states):
+            return None
+        kernel = dense.kernel.value
+        if not (inputs.dtype == kernel.dtype == stack.weights.dtype):
+            return None
+        return kernel, dense.bias.value if dense.use_bias else None
 
     def _step_layers(self, frame, states, record_grad=False):
         if self._states_per_layer is None:

@@ -320,3 +320,112 @@ class FeedbackStack:
         new = list(_StackStep.apply(self, x, *states, *(layer.token for layer in self.layers)))
         return new[-2], new
 
+
+    def sequence(self, frames: torch.Tensor, real: list, kernel: torch.Tensor, bias: torch.Tensor | None,
+                 residual: bool, states: list[torch.Tensor]) -> torch.Tensor:
+        """The whole unroll with a linear head as one autograd node: the predictions (B, T, D).
+
+        Args:
+            frames: (B, T, D) the real input frames.
+            real: per frame, True (the real frame is the input), False (the previous prediction
+                is) or a (B, 1) bool tensor (per sequence: scheduled sampling); frame 0 is real.
+            kernel, bias: the head's (U, D) and (D,) (bias may be None): ``y = h @ kernel + bias``.
+            residual: the head predicts the change: ``y = x + h @ kernel + bias``.
+            states: the initial ``[h_0, c_0, ...]`` (constants: no gradient flows into them).
+
+        Frame by frame the same float ops as :meth:`step` and the head's ``matmul`` / ``+``; the
+        backward walks the frames once in Python with no autograd node per frame, and forms the
+        head's weight gradients in one product over all frames (so they differ from per-frame
+        accumulation by float32 rounding).
+        """
+        if len(states) != 2 * len(self.layers):
+            raise ValueError(f"FeedbackStack: {2 * len(self.layers)} states expected (h, c per layer); "
+                             f"found {len(states)}")
+        if frames.shape[1] != len(real):
+            raise ValueError(f"FeedbackStack.sequence: {frames.shape[1]} frames but {len(real)} "
+                             f"entries in real")
+        return _Sequence.apply(self, frames, tuple(real), kernel, bias, bool(residual), tuple(states),
+                               *(layer.token for layer in self.layers))
+
+
+class _Sequence(torch.autograd.Function):
+    """:meth:`FeedbackStack.sequence`: every frame of a feedback unroll, one autograd node."""
+
+    @staticmethod
+    def forward(ctx, stack, frames, real, kernel, bias, residual, states, *tokens):
+        B, T, D = frames.shape
+        layers = stack.layers
+        states = list(states)
+        outs = frames.new_empty(B, T, D)
+        top = frames.new_empty(T, B, layers[-1].units)   # the head's inputs, for its weight gradient
+        kept, prev = [], None
+        for t in range(T):
+            x = frames[:, t]
+            if t > 0 and real[t] is not True:
+                x = prev if real[t] is False else torch.where(real[t], x, prev)
+            h, frame_kept = x, []
+            for k, unroll in enumerate(layers):
+                h, c, saved, step = _step_forward(unroll, h, states[2 * k], states[2 * k + 1])
+                states[2 * k], states[2 * k + 1] = h, c
+                frame_kept.append((saved, step))
+            kept.append(frame_kept)
+            top[t].copy_(h)
+            y = torch.matmul(h, kernel)   # the head's ops, as the per-frame path runs them
+            if bias is not None:
+                y = y + bias
+            if residual:
+                y = x + y
+            outs[:, t].copy_(y)
+            prev = outs[:, t]
+        ctx.stack, ctx.real, ctx.kept, ctx.residual, ctx.top = stack, real, kept, residual, top
+        ctx.has_bias = bias is not None
+        ctx.set_materialize_grads(False)
+        ctx.save_for_backward(kernel)
+        return outs
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, d_outs):
+        (kernel,) = ctx.saved_tensors
+        layers, real, kept = ctx.stack.layers, ctx.real, ctx.kept
+        needs = ctx.needs_input_grad
+        T, B, D = ctx.top.shape[0], ctx.top.shape[1], kernel.shape[1]
+        L = len(layers)
+        tokens = [kernel.new_zeros(()) if n else None for n in needs[7:]]
+        if d_outs is None:
+            return (None,) * 7 + tuple(tokens)
+        total = d_outs.new_empty(T, B, D)                        # each prediction's whole gradient
+        d_frames = d_outs.new_zeros(B, T, D) if needs[1] else None
+        kernel_t = kernel.t()
+        d_states: list = [None] * (2 * L)
+        carry = None   # the gradient of prediction t from its use as frame t + 1's input
+        for t in range(T - 1, -1, -1):
+            g = d_outs[:, t] if carry is None else d_outs[:, t] + carry
+            total[t].copy_(g)
+            d_below = torch.mm(g, kernel_t)                     # into the top layer's h
+            fed = t > 0 and real[t] is not True
+            for k in range(L - 1, -1, -1):
+                dh, dc = d_states[2 * k], d_states[2 * k + 1]
+                dh = d_below if dh is None else dh + d_below
+                saved, step = kept[t][k]
+                first = t == 0   # the initial states are constants
+                d_below, d_states[2 * k], d_states[2 * k + 1] = _step_backward(
+                    layers[k], step, saved, dh, dc, k > 0 or fed or d_frames is not None,
+                    not first, not first)
+            d_x = d_below
+            if ctx.residual:
+                d_x = g if d_x is None else d_x + g
+            if not fed:
+                carry = None
+                if d_frames is not None:
+                    d_frames[:, t] = d_x
+            elif real[t] is False:
+                carry = d_x
+            else:   # per sequence: the real frame's rows to the frames, the others to prediction t - 1
+                carry = torch.where(real[t], torch.zeros_like(d_x), d_x)
+                if d_frames is not None:
+                    d_frames[:, t] = torch.where(real[t], d_x, torch.zeros_like(d_x))
+        d_kernel = torch.mm(ctx.top.reshape(T * B, -1).t(), total.reshape(T * B, D)) if needs[3] else None
+        d_bias = total.sum((0, 1)) if ctx.has_bias and needs[4] else None
+        ctx.kept = ctx.top = None
+        return (None, d_frames, None, d_kernel, d_bias, None, None, *tokens)
