@@ -62,6 +62,11 @@ SCHEMES.update({name: SCHEMES[like] for name, like in UNFUSED.items()})
 PER_FRAME = "auto-conditioning 5/10, one node per frame"
 PER_LAYER = "auto-conditioning 5/10, one node per layer and frame"
 SCHEMES[PER_FRAME] = SCHEMES[PER_LAYER] = SCHEMES["auto-conditioning 5/10 (the recipe's)"]
+#: lstm3_long_small_gauss's head (a Gaussian, its NLL), whole unroll and frame by frame
+GAUSS = "auto-conditioning 5/10, Gaussian head (lstm3_long_small_gauss)"
+GAUSS_PER_FRAME = "auto-conditioning 5/10, Gaussian head, one node per frame"
+SCHEMES[GAUSS] = SCHEMES[GAUSS_PER_FRAME] = {**SCHEMES["auto-conditioning 5/10 (the recipe's)"],
+                                             "output_head": "gaussian"}
 
 
 class _PerLayerStack:
@@ -85,7 +90,7 @@ def _variant(name: str):
     from motionzoo.models.layers import _feedback
 
     stack, whole = _feedback.FeedbackStack, base.MotionModel._whole_unroll_head
-    if name in (PER_FRAME, PER_LAYER):
+    if name in (PER_FRAME, PER_LAYER, GAUSS_PER_FRAME):
         base.MotionModel._whole_unroll_head = lambda *args: None
     if name == PER_LAYER:
         _feedback.FeedbackStack = _PerLayerStack

@@ -228,10 +228,10 @@ def test_a_stochastic_head_keeps_its_keras_calls():
     assert model._feedback_head() is None
 
 
-def _sequence_reference(params, head, frames, real, residual):
-    """The feedback unroll through plain autograd ops, frame by frame."""
+def _sequence_reference(params, head, frames, real, residual, condition=None):
+    """The feedback unroll through plain autograd ops, frame by frame: (frames, head outputs)."""
     kernel, bias = head
-    B, T, _ = frames.shape
+    B, T, D = frames.shape
     U = params[0][1].shape[0]
     states = [torch.zeros(B, U, dtype=frames.dtype)] * (2 * len(params))
     prev, ys = None, []
@@ -240,52 +240,85 @@ def _sequence_reference(params, head, frames, real, residual):
         if t > 0 and real[t] is not True:
             x = prev if real[t] is False else torch.where(real[t], x, prev)
         h, new = x, []
+        if condition is not None:
+            h = torch.cat([x, condition if condition.dim() == 2 else condition[:, t]], dim=-1)
         for k, (W, Uk, b) in enumerate(params):
             h, c = _reference_step(h, states[2 * k], states[2 * k + 1], W, Uk, b, "sigmoid")
             new += [h, c]
         states = new
         y = h @ kernel + bias
-        prev = x + y if residual else y
-        ys.append(prev)
-    return torch.stack(ys, dim=1)
+        if residual:
+            y = torch.cat([x + y[:, :D], y[:, D:]], dim=-1)
+        prev = y[:, :D]
+        ys.append(y)
+    out = torch.stack(ys, dim=1)
+    return out[..., :D], out
 
 
 @pytest.mark.parametrize("residual", [True, False])
 @pytest.mark.parametrize("pattern", ["auto-conditioning", "per sequence"])
-def test_the_whole_unroll_matches_autograd_in_float64(residual, pattern):
+@pytest.mark.parametrize("head", ["deterministic", "gaussian, labels per take", "gaussian, labels per frame"])
+def test_the_whole_unroll_matches_autograd_in_float64(residual, pattern, head):
     """FeedbackStack.sequence (every frame in one node, the head's weight gradient in one
-    product): outputs and the gradients of the layers, the head and the real frames."""
+    product): outputs and the gradients of the layers, the head, the real frames and the labels'
+    embeddings."""
     torch.manual_seed(3)
-    d, F, U, B, T = torch.float64, 5, 6, 3, 8
-    shapes = [(F, U), (U, U)]
-    params = [[torch.randn(i, 4 * U, dtype=d), torch.randn(U, 4 * U, dtype=d), torch.randn(4 * U, dtype=d)]
-              for i, _ in shapes]
-    head = [torch.randn(U, F, dtype=d) * 0.3, torch.randn(F, dtype=d)]
+    d, F, U, B, T, E = torch.float64, 5, 6, 3, 8, 4
+    labels = head != "deterministic"
+    P = 2 * F if labels else F
+    params = [[torch.randn(F + (E if labels else 0), 4 * U, dtype=d), torch.randn(U, 4 * U, dtype=d),
+               torch.randn(4 * U, dtype=d)],
+              [torch.randn(U, 4 * U, dtype=d), torch.randn(U, 4 * U, dtype=d), torch.randn(4 * U, dtype=d)]]
+    head_w = [torch.randn(U, P, dtype=d) * 0.3, torch.randn(P, dtype=d)]
     frames = torch.randn(B, T, F, dtype=d)
+    condition = None
+    if labels:
+        condition = torch.randn(B, E, dtype=d) if "per take" in head else torch.randn(B, T, E, dtype=d)
     if pattern == "auto-conditioning":
         real = [True, True, False, False, True, False, False, False]
     else:
         gen = torch.Generator().manual_seed(0)
         real = [True] + [torch.rand(B, 1, generator=gen) < 0.5 for _ in range(T - 1)]
         assert any(bool(r.any()) and not bool(r.all()) for r in real[1:])
-    weight = torch.linspace(-1, 2, B * T * F, dtype=d).view(B, T, F)
+    w_frames = torch.linspace(-1, 2, B * T * F, dtype=d).view(B, T, F)
+    w_params = torch.linspace(1, -0.5, B * T * P, dtype=d).view(B, T, P)
     results = []
     for whole in (True, False):
         ps = [[p.clone().requires_grad_(True) for p in layer] for layer in params]
-        hd = [p.clone().requires_grad_(True) for p in head]
+        hd = [p.clone().requires_grad_(True) for p in head_w]
         x = frames.clone().requires_grad_(True)
+        cond = None if condition is None else condition.clone().requires_grad_(True)
         if whole:
             stack = FeedbackStack([FeedbackLSTM(*p, "sigmoid", steps=T, batch=B) for p in ps])
-            y = stack.sequence(x, real, hd[0], hd[1], residual, [torch.zeros(B, U, dtype=d)] * 4)
+            out = stack.sequence(x, real, hd[0], hd[1], residual, [torch.zeros(B, U, dtype=d)] * 4, cond)
+            y, y_params = out if labels else (out, out)
+            assert isinstance(out, tuple) == labels
         else:
-            y = _sequence_reference(ps, hd, x, real, residual)
-        (y * weight).sum().backward()
+            y, y_params = _sequence_reference(ps, hd, x, real, residual, cond)
+        loss = (y * w_frames).sum() + ((y_params * w_params).sum() if labels else 0)
+        loss.backward()
         grads = [p.grad for layer in ps for p in layer] + [g.grad for g in hd] + [x.grad]
-        results.append((y.detach(), grads))
+        grads += [] if cond is None else [cond.grad]
+        results.append((y.detach(), y_params.detach(), grads))
     torch.testing.assert_close(results[0][0], results[1][0], rtol=1e-12, atol=1e-12)
-    for a, b in zip(results[0][1], results[1][1]):
+    torch.testing.assert_close(results[0][1], results[1][1], rtol=1e-12, atol=1e-12)
+    assert len(results[0][2]) == len(results[1][2])
+    for a, b in zip(results[0][2], results[1][2]):
         torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-12)
-    assert float(results[0][1][-1].abs().sum()) > 0   # the real frames got their gradient
+    assert float(results[0][2][8].abs().sum()) > 0   # the real frames got their gradient
+    if labels:
+        assert float(results[0][2][9].abs().sum()) > 0
+
+
+def _whole_or_frame_by_frame(model, whole):
+    """Turn the whole-unroll node off, or check that it is taken."""
+    from motionzoo.models import MotionModel
+
+    found = MotionModel._whole_unroll_head
+    calls = []
+    model._whole_unroll_head = (lambda *args: calls.append(found(model, *args)) or calls[-1]) if whole else (
+        lambda *args: None)
+    return calls
 
 
 @pytest.mark.parametrize("scheme", [{}, {"scheme": "scheduled_sampling", "teacher_forcing_start": 0.5,
@@ -294,41 +327,60 @@ def test_the_whole_unroll_matches_autograd_in_float64(residual, pattern):
 def test_a_training_step_through_the_whole_unroll_matches_the_frame_by_frame_one(scheme, residual):
     """The model's feedback unroll as one node gives the per-frame path's predictions bit for
     bit, and its gradients to float32 rounding (the head's weight gradient is one product)."""
-    from motionzoo.models import MotionModel
-
     x, y = torch.randn(4, 10, 9), torch.randn(4, 10, 9)
     results = []
     for whole in (True, False):
         keras.utils.set_random_seed(5)
         model = _ac_model(residual=residual, **scheme)
         model(x[:, :2])
-        if not whole:
-            model._whole_unroll_head = lambda *args: None
-        else:
-            calls = []
-            found = MotionModel._whole_unroll_head
-            model._whole_unroll_head = lambda *args: calls.append(found(model, *args)) or calls[-1]
+        calls = _whole_or_frame_by_frame(model, whole)
         keras.utils.set_random_seed(6)   # scheduled sampling's coins: the same stream both times
         results.append(_loss_and_grads(model, x, y))
-        if whole:
-            assert calls and calls[0] is not None
+        assert (calls and calls[0] is not None) if whole else not calls
     assert torch.equal(results[0][0], results[1][0])
     for a, b in zip(results[0][1], results[1][1]):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-7)
 
 
-def test_labels_or_a_stochastic_head_keep_the_frame_by_frame_unroll():
-    model = motionzoo.build("lstm3_long_small", input_dim=12, units=16, window=20, bone_loss=0.0,
-                            output_head="gaussian")
-    model(np.zeros((2, 20, 12), dtype="float32"))
-    stack = FeedbackStack([layer.feedback_unroll(20, 2) for layer in model.recurrent_layers])
-    states = model.get_initial_state(2)
-    frames = torch.zeros(2, 20, 12)
-    assert model._whole_unroll_head(stack, model._feedback_head(), None, states, frames) is None
+@pytest.mark.parametrize("per_frame_labels", [False, True])
+def test_the_conditioned_gaussian_recipe_trains_the_same_through_the_whole_unroll(per_frame_labels):
+    """``lstm3_long_small_cond`` (labels beside every frame, a Gaussian head, its NLL): the same
+    loss, and weights after a step to float32 rounding, as frame by frame."""
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(4, 12, 9)).astype("float32")
+    y = rng.normal(size=x.shape).astype("float32")
+    results = []
+    for whole in (True, False):
+        keras.utils.set_random_seed(7)
+        model = motionzoo.build("lstm3_long_small_cond", input_dim=9, units=16, window=12, bone_loss=0.0,
+                                ground_truth_frames=2, condition_frames=3)
+        ids = model.conditioning.ids({"content": ["run", "bow", "walk", "dash"], "style": "old"}, 4)
+        if per_frame_labels:   # a switch mid-window, as the transition augmentation makes
+            ids = np.repeat(np.asarray(ids)[:, None], 12, axis=1)
+            ids[:, 7:, 0] = ids[::-1, 7:, 0]
+        inputs = {"frames": x, "labels": np.asarray(ids)}
+        model(inputs)
+        calls = _whole_or_frame_by_frame(model, whole)
+        losses = [float(model.train_on_batch(inputs, y)) for _ in range(2)]
+        assert (calls and calls[0] is not None) if whole else not calls
+        results.append((losses, model.get_weights()))
+    np.testing.assert_allclose(results[0][0], results[1][0], rtol=1e-5)
+    assert results[0][0][0] == results[1][0][0]   # before any update: the same forward, bit for bit
+    for a, b in zip(results[0][1], results[1][1]):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+def test_other_heads_keep_the_frame_by_frame_unroll():
+    for over in ({"output_head": "mdn", "mixtures": 2}, {}):
+        model = motionzoo.build("lstm3_long_small", input_dim=12, units=16, window=20, bone_loss=0.0, **over)
+        model(np.zeros((2, 20, 12), dtype="float32"))
+        if not over:   # a non-linear head
+            model.head_layers[0].activation = keras.activations.tanh
+        stack = FeedbackStack([layer.feedback_unroll(20, 2) for layer in model.recurrent_layers])
+        assert model._whole_unroll_head(stack, model._feedback_head(), None, model.get_initial_state(2),
+                                        torch.zeros(2, 20, 12)) is None
     plain = _ac_model()
     plain(torch.zeros(2, 10, 9))
     stack = FeedbackStack([layer.feedback_unroll(10, 2) for layer in plain.recurrent_layers])
-    head = plain._feedback_head()
-    assert plain._whole_unroll_head(stack, head, None, plain.get_initial_state(2), torch.zeros(2, 10, 9))
-    assert plain._whole_unroll_head(stack, head, torch.zeros(2, 4), plain.get_initial_state(2),
-                                    torch.zeros(2, 10, 9)) is None
+    assert plain._whole_unroll_head(stack, plain._feedback_head(), None, plain.get_initial_state(2),
+                                    torch.zeros(2, 10, 9))

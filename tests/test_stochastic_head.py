@@ -167,6 +167,28 @@ def test_a_tiny_model_with_each_head_trains(head, extra):
     assert losses[-1] < losses[0] - 0.3
 
 
+@pytest.mark.parametrize("head,extra", [("gaussian", {}), ("mdn", {"mixtures": 3})])
+def test_a_stochastic_model_is_built_once_not_again_before_every_step(head, extra):
+    """The compiled loss is never called for a stochastic head (its NLL replaces it); left
+    unbuilt, Keras ran the whole model again on meta tensors before every train_on_batch and
+    every evaluate (about 1 s at lstm3_long_small's size)."""
+    model = motionzoo.build("lstm3_small", input_dim=6, units=8, output_head=head, **extra)
+    x = np.random.default_rng(0).normal(size=(4, 10, 6)).astype("float32")
+    y = x[:, -1]
+    model.train_on_batch(x, y)
+    devices = []
+    forward = model._forward
+
+    def spy(inputs, training=None):
+        devices.append(inputs.device.type)
+        return forward(inputs, training)
+
+    model._forward = spy
+    model.train_on_batch(x, y)
+    model.evaluate(x, y, verbose=0)
+    assert devices and "meta" not in devices, devices
+
+
 def _skeleton():
     rot = ("Zrotation", "Xrotation", "Yrotation")
     return Skeleton(["Hips", "Spine"], [-1, 0], [[0, 0, 0], [0, 1, 0]],

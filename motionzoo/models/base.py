@@ -12,7 +12,7 @@ from typing import Any, Sequence
 import keras
 
 from motionzoo.models.conditioning import LabelConditioning, split_inputs
-from motionzoo.models.heads import DistributionHead
+from motionzoo.models.heads import DistributionHead, GaussianHead
 from motionzoo.models.schemes import TrainingScheme
 
 OUTPUT_MODES = ("last", "sequence")
@@ -407,6 +407,12 @@ class MotionModel(keras.Model):
         else:   # y_pred not from the last call: recompute its parameters
             params = self._forward(x, training)[1]
         loss = self.output_distribution.nll(y, params, sample_weight)
+        compiled = getattr(self, "_compile_loss", None)
+        if compiled is not None and not compiled.built:
+            # never called here, so never built by itself: Keras would then rebuild the whole
+            # model on meta tensors before every train_on_batch / evaluate (about 1 s each at
+            # lstm3_long_small's size)
+            compiled.build(y, y_pred)
         for extra in self.losses:   # regularisers, as Keras' compute_loss adds them
             loss = loss + keras.ops.cast(extra, loss.dtype)
         return loss
@@ -432,7 +438,10 @@ class MotionModel(keras.Model):
         if whole is not None:   # every frame in one autograd node (no node per frame at all)
             real = [True] + [scheme.uses_real_frame(t) if scheme.scheme == "auto_conditioning"
                              else keras.random.uniform((batch, 1)) < ratio for t in range(1, steps)]
-            return stack.sequence(inputs, real, *whole, self.residual, states), None
+            if condition is not None:
+                condition = keras.ops.cast(condition, inputs.dtype)
+            out = stack.sequence(inputs, real, *whole, self.residual, states, condition)
+            return out if isinstance(out, tuple) else (out, None)
         head = head or self._head_output
         for t in range(steps):
             frame = inputs[:, t]
@@ -456,19 +465,27 @@ class MotionModel(keras.Model):
         return keras.ops.stack(outputs, axis=1), stacked
 
     def _whole_unroll_head(self, stack, head, condition, states, inputs):
-        """``(kernel, bias)`` of the one linear Dense head when the whole feedback unroll can run
-        as one node (:meth:`._feedback.FeedbackStack.sequence`), else None: the fused stack,
-        the head as torch ops, no labels, constant initial states, float32 frames and weights."""
-        if stack is None or head is None or condition is not None or len(self.head_layers) != 1:
+        """``(kernel, bias)`` of the one linear head when the whole feedback unroll can run as
+        one node (:meth:`._feedback.FeedbackStack.sequence`), else None: the fused stack, one
+        plain Dense layer as torch ops (``head``) or a Gaussian head computing in its variables'
+        dtype, constant initial states, float32 frames and weights (labels are fine)."""
+        if stack is None or len(self.head_layers) != 1:
             return None
-        dense = self.head_layers[0]
-        if dense.activation is not keras.activations.linear or any(
-                getattr(s, "requires_grad", False) for s in states):
+        layer = self.head_layers[0]
+        if type(layer) is GaussianHead:
+            if not layer.built or layer.compute_dtype != layer.variable_dtype:
+                return None
+        elif head is None or layer.activation is not keras.activations.linear:
             return None
-        kernel = dense.kernel.value
+        if any(getattr(s, "requires_grad", False) for s in states):
+            return None
+        kernel = layer.kernel.value
         if not (inputs.dtype == kernel.dtype == stack.weights.dtype):
             return None
-        return kernel, dense.bias.value if dense.use_bias else None
+        if condition is not None and condition.device != kernel.device:
+            return None
+        bias = layer.bias.value if getattr(layer, "use_bias", True) else None
+        return kernel, bias
 
     def _step_layers(self, frame, states, record_grad=False):
         if self._states_per_layer is None:

@@ -322,21 +322,28 @@ class FeedbackStack:
 
 
     def sequence(self, frames: torch.Tensor, real: list, kernel: torch.Tensor, bias: torch.Tensor | None,
-                 residual: bool, states: list[torch.Tensor]) -> torch.Tensor:
-        """The whole unroll with a linear head as one autograd node: the predictions (B, T, D).
+                 residual: bool, states: list[torch.Tensor], condition: torch.Tensor | None = None):
+        """The whole unroll with a linear head as one autograd node.
 
         Args:
             frames: (B, T, D) the real input frames.
             real: per frame, True (the real frame is the input), False (the previous prediction
                 is) or a (B, 1) bool tensor (per sequence: scheduled sampling); frame 0 is real.
-            kernel, bias: the head's (U, D) and (D,) (bias may be None): ``y = h @ kernel + bias``.
-            residual: the head predicts the change: ``y = x + h @ kernel + bias``.
+            kernel, bias: the head's (U, P) and (P,) (bias may be None):
+                ``y = h @ kernel + bias``; its first D values are the predicted frame (P = D
+                for a deterministic head, 2D for a Gaussian one: mean, then log-variance).
+            residual: the head predicts the change: the frame is ``x + y[:, :D]``.
             states: the initial ``[h_0, c_0, ...]`` (constants: no gradient flows into them).
+            condition: label embeddings (B, E) or per frame (B, T, E), fed beside each frame.
+
+        Returns:
+            The predicted frames (B, T, D); for P > D also the head's outputs (B, T, P) (with
+            the residual in their first D values), as ``(frames, params)``.
 
         Frame by frame the same float ops as :meth:`step` and the head's ``matmul`` / ``+``; the
         backward walks the frames once in Python with no autograd node per frame, and forms the
         head's weight gradients in one product over all frames (so they differ from per-frame
-        accumulation by float32 rounding).
+        accumulation by float32 rounding; a (B, E) condition's gradient likewise).
         """
         if len(states) != 2 * len(self.layers):
             raise ValueError(f"FeedbackStack: {2 * len(self.layers)} states expected (h, c per layer); "
@@ -344,19 +351,21 @@ class FeedbackStack:
         if frames.shape[1] != len(real):
             raise ValueError(f"FeedbackStack.sequence: {frames.shape[1]} frames but {len(real)} "
                              f"entries in real")
-        return _Sequence.apply(self, frames, tuple(real), kernel, bias, bool(residual), tuple(states),
-                               *(layer.token for layer in self.layers))
+        out = _Sequence.apply(self, frames, tuple(real), kernel, bias, bool(residual), tuple(states),
+                              condition, *(layer.token for layer in self.layers))
+        return out
 
 
 class _Sequence(torch.autograd.Function):
     """:meth:`FeedbackStack.sequence`: every frame of a feedback unroll, one autograd node."""
 
     @staticmethod
-    def forward(ctx, stack, frames, real, kernel, bias, residual, states, *tokens):
+    def forward(ctx, stack, frames, real, kernel, bias, residual, states, condition, *tokens):
         B, T, D = frames.shape
+        P = kernel.shape[1]
         layers = stack.layers
         states = list(states)
-        outs = frames.new_empty(B, T, D)
+        params = frames.new_empty(B, T, P)
         top = frames.new_empty(T, B, layers[-1].units)   # the head's inputs, for its weight gradient
         kept, prev = [], None
         for t in range(T):
@@ -364,6 +373,8 @@ class _Sequence(torch.autograd.Function):
             if t > 0 and real[t] is not True:
                 x = prev if real[t] is False else torch.where(real[t], x, prev)
             h, frame_kept = x, []
+            if condition is not None:
+                h = torch.cat([x, condition if condition.dim() == 2 else condition[:, t]], dim=-1)
             for k, unroll in enumerate(layers):
                 h, c, saved, step = _step_forward(unroll, h, states[2 * k], states[2 * k + 1])
                 states[2 * k], states[2 * k + 1] = h, c
@@ -374,47 +385,72 @@ class _Sequence(torch.autograd.Function):
             if bias is not None:
                 y = y + bias
             if residual:
-                y = x + y
-            outs[:, t].copy_(y)
-            prev = outs[:, t]
+                if P == D:
+                    y = x + y
+                else:
+                    y[:, :D] = y[:, :D] + x
+            params[:, t].copy_(y)
+            prev = params[:, t, :D]
         ctx.stack, ctx.real, ctx.kept, ctx.residual, ctx.top = stack, real, kept, residual, top
-        ctx.has_bias = bias is not None
+        ctx.has_bias, ctx.D = bias is not None, D
+        ctx.condition_shape = None if condition is None else tuple(condition.shape)
         ctx.set_materialize_grads(False)
         ctx.save_for_backward(kernel)
-        return outs
+        if P == D:
+            return params
+        return params[..., :D].clone(), params
 
     @staticmethod
     @once_differentiable
-    def backward(ctx, d_outs):
+    def backward(ctx, d_frames_out, d_params_out=None):
         (kernel,) = ctx.saved_tensors
-        layers, real, kept = ctx.stack.layers, ctx.real, ctx.kept
+        layers, real, kept, D = ctx.stack.layers, ctx.real, ctx.kept, ctx.D
         needs = ctx.needs_input_grad
-        T, B, D = ctx.top.shape[0], ctx.top.shape[1], kernel.shape[1]
+        T, B, P = ctx.top.shape[0], ctx.top.shape[1], kernel.shape[1]
         L = len(layers)
-        tokens = [kernel.new_zeros(()) if n else None for n in needs[7:]]
-        if d_outs is None:
-            return (None,) * 7 + tuple(tokens)
-        total = d_outs.new_empty(T, B, D)                        # each prediction's whole gradient
-        d_frames = d_outs.new_zeros(B, T, D) if needs[1] else None
+        tokens = [kernel.new_zeros(()) if n else None for n in needs[8:]]
+        if d_frames_out is None and d_params_out is None:
+            return (None,) * 8 + tuple(tokens)
+        like = d_frames_out if d_frames_out is not None else d_params_out
+        total = like.new_empty(T, B, P)                          # each frame's whole head gradient
+        d_frames = like.new_zeros(B, T, D) if needs[1] else None
+        d_condition = None
+        if ctx.condition_shape is not None and needs[7]:
+            d_condition = like.new_zeros(ctx.condition_shape)
         kernel_t = kernel.t()
         d_states: list = [None] * (2 * L)
-        carry = None   # the gradient of prediction t from its use as frame t + 1's input
+        carry = None   # the gradient of frame t's prediction from its use as frame t + 1's input
         for t in range(T - 1, -1, -1):
-            g = d_outs[:, t] if carry is None else d_outs[:, t] + carry
-            total[t].copy_(g)
+            g = total[t]
+            if d_params_out is not None:
+                g.copy_(d_params_out[:, t])
+                if d_frames_out is not None:
+                    g[:, :D].add_(d_frames_out[:, t])
+            elif P == D:
+                g.copy_(d_frames_out[:, t])
+            else:
+                g.zero_()
+                g[:, :D].copy_(d_frames_out[:, t])
+            if carry is not None:
+                g[:, :D].add_(carry)
             d_below = torch.mm(g, kernel_t)                     # into the top layer's h
             fed = t > 0 and real[t] is not True
+            need_input = fed or d_frames is not None or d_condition is not None
             for k in range(L - 1, -1, -1):
                 dh, dc = d_states[2 * k], d_states[2 * k + 1]
                 dh = d_below if dh is None else dh + d_below
                 saved, step = kept[t][k]
                 first = t == 0   # the initial states are constants
                 d_below, d_states[2 * k], d_states[2 * k + 1] = _step_backward(
-                    layers[k], step, saved, dh, dc, k > 0 or fed or d_frames is not None,
-                    not first, not first)
-            d_x = d_below
+                    layers[k], step, saved, dh, dc, k > 0 or need_input, not first, not first)
+            d_x = None if d_below is None else d_below[:, :D]
+            if d_condition is not None:
+                if d_condition.dim() == 2:
+                    d_condition.add_(d_below[:, D:])
+                else:
+                    d_condition[:, t] = d_below[:, D:]
             if ctx.residual:
-                d_x = g if d_x is None else d_x + g
+                d_x = g[:, :D] if d_x is None else d_x + g[:, :D]
             if not fed:
                 carry = None
                 if d_frames is not None:
@@ -425,7 +461,7 @@ class _Sequence(torch.autograd.Function):
                 carry = torch.where(real[t], torch.zeros_like(d_x), d_x)
                 if d_frames is not None:
                     d_frames[:, t] = torch.where(real[t], d_x, torch.zeros_like(d_x))
-        d_kernel = torch.mm(ctx.top.reshape(T * B, -1).t(), total.reshape(T * B, D)) if needs[3] else None
+        d_kernel = torch.mm(ctx.top.reshape(T * B, -1).t(), total.reshape(T * B, P)) if needs[3] else None
         d_bias = total.sum((0, 1)) if ctx.has_bias and needs[4] else None
         ctx.kept = ctx.top = None
-        return (None, d_frames, None, d_kernel, d_bias, None, None, *tokens)
+        return (None, d_frames, None, d_kernel, d_bias, None, None, d_condition, *tokens)
