@@ -11,7 +11,10 @@ frame at a time, because each input depends on the previous output: the whole un
 frame, every layer and a linear head) is one autograd node, the weight gradients formed once per
 unroll (``_feedback.FeedbackStack.sequence`` over ``_feedback.FeedbackLSTM`` layers). The rows
 "one node per frame" and "one node per layer and frame" are the same step as it ran before
-(a node per frame for the stack, the head through autograd; then a node per layer too). The
+(a node per frame for the stack, the head through autograd; then a node per layer too); the
+Gaussian-head rows are ``lstm3_long_small_gauss``'s head, the conditioned rows
+``lstm3_long_small_cond`` (a label per frame beside every frame, the Gaussian head; its share is
+of its own bound, whose first layer is wider by the labels' embeddings). The
 row "per-op step" is the same auto-conditioning through ``MotionLSTM.step``'s autograd ops, the
 path before the fused step. Each frame's pointwise work (gates, cell, and the backward's
 products) is one compiled op where it can be built (``_fused``); the rows "unfused pointwise
@@ -67,6 +70,11 @@ GAUSS = "auto-conditioning 5/10, Gaussian head (lstm3_long_small_gauss)"
 GAUSS_PER_FRAME = "auto-conditioning 5/10, Gaussian head, one node per frame"
 SCHEMES[GAUSS] = SCHEMES[GAUSS_PER_FRAME] = {**SCHEMES["auto-conditioning 5/10 (the recipe's)"],
                                              "output_head": "gaussian"}
+#: lstm3_long_small_cond (labels per frame beside every frame, the Gaussian head): its own entry
+COND = "lstm3_long_small_cond (labels, Gaussian head)"
+COND_PER_FRAME = "lstm3_long_small_cond, one node per frame"
+SCHEMES[COND] = SCHEMES[COND_PER_FRAME] = {**SCHEMES["auto-conditioning 5/10 (the recipe's)"],
+                                           "entry": "lstm3_long_small_cond"}
 
 
 class _PerLayerStack:
@@ -90,7 +98,7 @@ def _variant(name: str):
     from motionzoo.models.layers import _feedback
 
     stack, whole = _feedback.FeedbackStack, base.MotionModel._whole_unroll_head
-    if name in (PER_FRAME, PER_LAYER, GAUSS_PER_FRAME):
+    if name in (PER_FRAME, PER_LAYER, GAUSS_PER_FRAME, COND_PER_FRAME):
         base.MotionModel._whole_unroll_head = lambda *args: None
     if name == PER_LAYER:
         _feedback.FeedbackStack = _PerLayerStack
@@ -168,47 +176,59 @@ def main() -> None:
     rng = np.random.default_rng(0)
     x = rng.normal(size=(args.batch, args.window, args.features)).astype("float32")
     y = rng.normal(size=x.shape).astype("float32")
-    models = {}
+    models, inputs = {}, {}
     for name, over in SCHEMES.items():
         keras.utils.set_random_seed(0)
+        over = dict(over)
+        entry = over.pop("entry", "lstm3_long_small")
         # bone_loss=0: the bone term needs a skeleton (random data have none) and costs the
         # same under every scheme; what differs is how the layers are stepped
-        models[name] = motionzoo.build("lstm3_long_small", input_dim=args.features, units=args.units,
-                                       window=args.window, bone_loss=0.0,
-                                       **{"scheme": "teacher_forcing", **over})
+        model = motionzoo.build(entry, input_dim=args.features, units=args.units, window=args.window,
+                                bone_loss=0.0, **{"scheme": "teacher_forcing", **over})
+        models[name], inputs[name] = model, x
+        if model.conditioned:   # a label per frame, as the transition augmentation feeds them
+            ids = np.asarray(model.conditioning.ids({"content": "walk", "style": "old"}, args.batch))
+            inputs[name] = {"frames": x, "labels": np.repeat(ids[:, None], args.window, axis=1)}
         if name == PER_OP:
-            for layer in models[name].recurrent_layers:
+            for layer in model.recurrent_layers:
                 layer.feedback_unroll = lambda *_: None
         with _variant(name):
-            models[name].train_on_batch(x, y)       # warm-up
+            model.train_on_batch(inputs[name], y)       # warm-up
     # the GEMM bound of one training step: forward matmuls once, backward twice, at the rate of
     # the per-frame GEMMs timed in every round (this machine's speed drifts from minute to minute)
     U, B, T = args.units, args.batch, args.window
-    widths = [int(layer.cell.kernel.shape[0]) for layer in models["teacher forcing"].recurrent_layers]
-    flops = sum(2 * B * T * (F + U) * 4 * U for F in widths) * 3
+    widths = {name: [int(layer.cell.kernel.shape[0]) for layer in model.recurrent_layers]
+              for name, model in models.items()}
+    shapes = sorted({F for w in widths.values() for F in w})
+    flops = sum(2 * B * T * (F + U) * 4 * U for F in widths["teacher forcing"]) * 3
     times: dict[str, list[float]] = {n: [] for n in SCHEMES}
-    bounds, all_rates = [], []
+    bounds: dict[str, list[float]] = {n: [] for n in SCHEMES}
+    all_rates = []
     order = np.random.default_rng(1)
     for _ in range(args.rounds):
-        rates = [_gemm_rate(B, F + U, 4 * U, reps=50) for F in widths]
+        rates = {F: _gemm_rate(B, F + U, 4 * U, reps=50) for F in shapes}
         all_rates.append(rates)
-        bounds.append(sum(2 * B * T * (F + U) * 4 * U * 3 / (r * 1e9) for F, r in zip(widths, rates)))
+        for name in models:
+            bounds[name].append(sum(2 * B * T * (F + U) * 4 * U * 3 / (rates[F] * 1e9) for F in widths[name]))
         # a new order each round: the first model after another's steps pays for cold caches
         for name in order.permutation(list(models)):
             model = models[name]
             with _variant(name):
                 t = time.perf_counter()
                 for _ in range(args.steps):
-                    model.train_on_batch(x, y)
+                    model.train_on_batch(inputs[name], y)
                 times[name].append((time.perf_counter() - t) / args.steps)
-    bound = statistics.median(bounds)
-    rates = [statistics.median(r[k] for r in all_rates) for k in range(len(widths))]
+    bound = statistics.median(bounds["teacher forcing"])
+    rates = [statistics.median(r[F] for r in all_rates) for F in widths["teacher forcing"]]
+    widths = widths["teacher forcing"]
+    span = (min(bounds["teacher forcing"]), max(bounds["teacher forcing"]))
     print(f"LSTM3 {U} units, window {T}, batch {B}, {args.features} features; median of "
           f"{args.rounds} rounds x {args.steps} steps; ISA {_isa()}, {torch_threads()} threads, "
           f"float32 peak {_peak():.0f} GFLOP/s (2048^3); per-frame GEMM "
           + ", ".join(f"{B}x{F + U}x{4 * U} {r:.0f}" for F, r in zip(widths, rates))
           + f" GFLOP/s (medians of the rounds); {flops / 1e9:.1f} GFLOP a step, GEMM bound {bound:.3f} s "
-          f"({min(bounds):.3f}-{max(bounds):.3f} over the rounds)")
+          f"({span[0]:.3f}-{span[1]:.3f} over the rounds; the conditioned rows' own, with the labels' "
+          f"inputs: {statistics.median(bounds[COND]):.3f} s)")
     from motionzoo.models.layers import _fused
 
     print("fused pointwise LSTM step: " + ("built for " + _isa() if _fused.lstm_pointwise() is not None
@@ -218,7 +238,7 @@ def main() -> None:
     base = times["teacher forcing"]
     for name in SCHEMES:   # ratios and shares: medians of the rounds' own
         ratio = statistics.median(t / b for t, b in zip(times[name], base))
-        share = statistics.median(b / t for t, b in zip(times[name], bounds))
+        share = statistics.median(b / t for t, b in zip(times[name], bounds[name]))
         print(f"| {name} | {statistics.median(times[name]):.3f} | {ratio:.2f} | {share:.0%} |")
 
 
