@@ -130,7 +130,7 @@ def main() -> None:
             synthesis.FrameStepper.from_model = slow_from_model
     fast, slow = b / med(t_fast), b / med(t_keras)
     gemm_s = gemm_seconds_per_frame(model, b)
-    print(f"matmul peak (2048^2 float32 mm, best after warm-up, same run): {peak:.0f} GFLOP/s; "
+    print(f"matmul peak (2048^3 float32, the best path after warm-up, same run): {peak:.0f} GFLOP/s; "
           f"one frame of {b} sequences = {flops / 1e9:.2f} GFLOP -> bound {bound:.0f} frames/s")
     print(f"per frame after the seed: FrameStepper {fast:.0f} frames/s ({100 * fast / bound:.0f}% of the "
           f"bound; target >= 75%), MotionModel.step {slow:.0f} frames/s ({100 * slow / bound:.0f}%); "
@@ -174,13 +174,14 @@ def _per_frame(model, seed, n: int) -> float:
 
 
 def measure_matmul_peak(n: int = 2048, reps: int = 7) -> float:
-    """GFLOP/s of a large float32 matmul: the best of ``reps`` after a warm-up (as
+    """GFLOP/s of a large float32 matmul on the best path here (``mm`` or oneDNN; MKL's ``mm``
+    runs its AVX2 code on AMD's AVX-512 parts): the best of ``reps`` after a warm-up (as
     benchmarks/recurrent.py; a cold median reads the peak low)."""
-    a, b = torch.randn(n, n), torch.randn(n, n)
-    for _ in range(3):
-        torch.mm(a, b)
-    times = [_time(lambda: torch.mm(a, b)) for _ in range(reps)]
-    return 2 * n**3 / min(times) / 1e9
+    from motionzoo.models.layers import _gemm
+
+    rates = _gemm.matmul_rates(n, n, n, reps=reps)
+    print("matmul rates at 2048^3 (GFLOP/s): " + ", ".join(f"{p} {r:.0f}" for p, r in rates.items()))
+    return max(rates.values())
 
 
 def print_machine(model, batch: int) -> None:

@@ -23,7 +23,8 @@ quoted figure is ``maxrss_after - rss_before_first_step``, i.e. the peak residen
 a training step needs on top of the model, its optimizer state and the batch (torch's CPU
 allocator returns large blocks to the OS, so resident set = live tensors + slack; tracemalloc
 would not see torch's allocations).
-The matmul peak is measured in the same run (median of large float32 ``mm``), and the
+The matmul peak is measured in the same run (the best of large float32 ``mm`` and oneDNN
+products after a warm-up), and the
 step's FLOPs are counted as 3 x forward matmul FLOPs = 3 * 2*T*B*(F_in+U)*4U per layer
 (forward: input projection + recurrent product; backward: dX/dH and dW/dU, twice that)
 plus the Dense layer.
@@ -109,24 +110,19 @@ def make_variant(kind, layers, units, time, batch, features):
 
 
 def measure_matmul_peak(n=2048, reps=7, shape=None):
-    """Best float32 ``mm`` rate in GFLOP/s over ``reps`` timings after a warm-up of about half a
-    second: n^3, or ``shape=(M, K, N)`` (the per-step one). A peak is the best the machine did:
-    a median of a few cold timings read 97 GFLOP/s where the LSTM step itself ran at 133."""
-    import torch
+    """Best float32 matmul rate in GFLOP/s, n^3 or ``shape=(M, K, N)`` (the per-step one), and
+    the rate of each path (``mm``, oneDNN): the peak is the best path's, timed after a warm-up
+    (a median of a few cold timings read 97 GFLOP/s where the LSTM step itself ran at 133; on
+    AMD's AVX-512 parts MKL's ``mm`` runs its AVX2 code at half oneDNN's rate)."""
+    from motionzoo.models.layers import _gemm
 
     M, K, N = shape or (n, n, n)
-    a, b = torch.randn(M, K), torch.randn(K, N)
-    inner = max(1, int(2e8 // (2 * M * K * N)))   # small shapes: many products per timing
-    t_end = time.perf_counter() + 0.5
-    while time.perf_counter() < t_end:             # clocks and thread pools up to speed
-        torch.mm(a, b)
-    times = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        for _ in range(inner):
-            torch.mm(a, b)
-        times.append((time.perf_counter() - t0) / inner)
-    return 2 * M * K * N / min(times) / 1e9
+    rates = _gemm.matmul_rates(M, K, N, reps=reps)
+    return max(rates.values()), rates
+
+
+def _rates(rates):
+    return ", ".join(f"{path} {rate:.0f}" for path, rate in rates.items())
 
 
 def print_machine():
@@ -190,9 +186,9 @@ def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput, sigmoid=T
 
     print(f"\n== {name}: {size['layers']} layers x {size['units']} units, T={size['time']}, "
           f"B={size['batch']}, F={size['features']} ==", flush=True)
-    peak = measure_matmul_peak()
+    peak, peak_rates = measure_matmul_peak()
     step_shape = (size["batch"], size["units"], 4 * size["units"])
-    step_peak = measure_matmul_peak(shape=step_shape)
+    step_peak, step_rates = measure_matmul_peak(shape=step_shape)
     kinds = ["z", "b"] + (["s"] if sigmoid else []) + ([] if skip_a else ["a"])
     steps = {k: make_variant(k, **size) for k in kinds}
     for k in kinds:
@@ -211,8 +207,10 @@ def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput, sigmoid=T
     # dz @ U^T) at the per-step shape's rate, every other matmul (over all T*B rows) at 2048^3's
     small = size["layers"] * 2 * 2 * size["time"] * size["batch"] * size["units"] * 4 * size["units"]
     bound = small / step_peak / 1e9 + (flops - small) / peak / 1e9
-    print(f"matmul peak (2048^3 float32 mm, same run): {peak:.0f} GFLOP/s; at the per-step shape "
-          f"{' x '.join(map(str, step_shape))}: {step_peak:.0f} GFLOP/s")
+    print(f"matmul peak (2048^3 float32, the best path, same run): {peak:.0f} GFLOP/s "
+          f"({_rates(peak_rates)}); "
+          f"at the per-step shape {' x '.join(map(str, step_shape))}: {step_peak:.0f} GFLOP/s "
+          f"({_rates(step_rates)})")
     print(f"step FLOPs (matmuls): {flops / 1e9:.0f} GFLOP ({small / 1e9:.0f} of them per-step products); "
           f"GEMM bound of a step at those two rates: {bound:.3f} s")
     label = {"z": "zoo MotionLSTM", "a": "stock keras LSTM (hard_sigmoid_keras2)", "b": "torch.nn.LSTM",

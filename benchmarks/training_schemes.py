@@ -143,12 +143,10 @@ def _gemm_rate(m: int, k: int, n: int, reps: int = 200) -> float:
 
 
 def _peak() -> float:
-    import torch
+    """GFLOP/s of a 2048^3 float32 product on the best path here (``mm`` or oneDNN)."""
+    from motionzoo.models.layers import _gemm
 
-    a = torch.randn(2048, 2048)
-    torch.mm(a, a)
-    best = min(_timed(lambda: torch.mm(a, a)) for _ in range(5))
-    return 2 * 2048 ** 3 / best / 1e9
+    return max(_gemm.matmul_rates(2048, 2048, 2048, reps=5).values())
 
 
 def _timed(fn) -> float:

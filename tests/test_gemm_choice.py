@@ -231,21 +231,25 @@ def test_a_sequence_choice_is_timed_once_and_cached(monkeypatch):
     calls = []
 
     def timer(impls, batch, features, units, train=True, steps=16, rounds=2):
-        calls.append((sorted(impls), batch, features, units, train))
+        calls.append((sorted(impls), batch, features, units, train, steps))
         return {"kernel": 2.0, "torch": 1.0}
 
     monkeypatch.setattr(_gemm, "_time_sequence", timer)
     layer = MotionLSTM(U, recurrent_activation="sigmoid")
     layer(torch.ones(B, T, F))
     layer(torch.ones(B, T, F))
-    assert calls == [(["kernel", "torch"], B, F, U, True)]
+    # timed on as many frames as the sequence's length class (16 for a short one)
+    assert calls == [(["kernel", "torch"], B, F, U, True, _gemm.sequence_steps(T))]
     from motionzoo.models.layers import _fused
 
     fused = ":fused" if _fused.lstm_pointwise() is not None else ""   # the kernel's own contender
-    assert _gemm.choices() == {f"lstm:train:float32:{B}x{F}x{U}:{NT}{fused}": "torch"}
+    steps = _gemm.sequence_steps(T)
+    assert _gemm.choices() == {f"lstm:train:float32:{B}x{F}x{U}:T{steps}:{NT}{fused}": "torch"}
     with torch.no_grad():
         layer(torch.ones(B, T, F))
-    assert calls[-1][-1] is False and len(calls) == 2        # inference is its own class
+    assert calls[-1][-2] is False and len(calls) == 2        # inference is its own class
+    layer(torch.ones(B, 40, F))                              # and a longer sequence too
+    assert calls[-1][-1] == 64 and len(calls) == 3
 
 
 def test_the_real_timers_time_every_candidate():
@@ -348,3 +352,67 @@ def test_a_path_must_beat_the_default_by_the_margin_to_be_chosen(monkeypatch):
     assert _gemm.choose(4, 8, 32) == "mm"
     times["linear"] = 0.9
     assert _gemm.choose(4, 8, 33) == "linear"
+
+
+# ------------------------------------------------------------------ sequence-level products
+def _operand(rows, cols, transposed, seed):
+    g = torch.Generator().manual_seed(seed)
+    return torch.randn(cols, rows, generator=g).t() if transposed else torch.randn(rows, cols, generator=g)
+
+
+@pytest.mark.parametrize("path", _gemm.MATMUL_PATHS)
+@pytest.mark.parametrize("layout", ["NN", "NT", "TN", "TT"])
+def test_every_matmul_path_gives_the_product_to_float32_rounding_in_every_layout(path, layout, monkeypatch):
+    if not _gemm.available()[path]:
+        pytest.skip(f"{path} is not in this torch build")
+    monkeypatch.setenv(_gemm.GEMM_ENV, path)
+    a, b = _operand(37, 300, layout[0] == "T", 0), _operand(300, 21, layout[1] == "T", 1)
+    bias = torch.linspace(-1, 1, 21)
+    assert _gemm._layout(a) + _gemm._layout(b) == layout
+    ref = a.double() @ b.double()
+    assert _rel_err(_gemm.matmul(a, b), ref) < TOL
+    assert _rel_err(_gemm.matmul(a, b, bias), ref + bias.double()) < TOL
+    out = torch.ones(37, 21)
+    assert _gemm.addmm_(out, a, b) is out and _rel_err(out, ref + 1) < TOL
+    assert _gemm.choose_matmul(37, 300, 21, layout) == path
+
+
+def test_a_matmul_choice_is_timed_once_per_shape_and_layout_and_cached(gemm_env, monkeypatch):
+    calls = []
+
+    def timer(paths, M, K_, N, layout, rounds=3):
+        calls.append((paths, M, K_, N, layout))
+        return {"mm": 2.0, "onednn": 1.0}
+
+    monkeypatch.setattr(_gemm, "_time_matmul", timer)
+    monkeypatch.setattr(_gemm, "available", lambda: {"packed": False, "mm": True, "linear": True,
+                                                     "onednn": True})
+    a, b = torch.ones(6, 4), torch.ones(4, 5)
+    for _ in range(2):
+        assert _gemm.choose_matmul(6, 4, 5, "NN") == "onednn"
+        assert _gemm.choose_matmul(6, 4, 5, "TN") == "onednn"
+    assert [c[-1] for c in calls] == ["NN", "TN"] and calls[0][:4] == (("mm", "onednn"), 6, 4, 5)
+    cached = json.loads(_gemm.cache_path().read_text())["choices"]
+    assert cached == {f"matmul:NN:float32:6x4x5:{NT}": "onednn", f"matmul:TN:float32:6x4x5:{NT}": "onednn"}
+    _gemm.clear()                                    # a new process reads the disk instead of timing
+    assert _gemm.choose_matmul(6, 4, 5, "NN") == "onednn" and len(calls) == 2
+    # neither a strided operand, nor float64, nor a forced path is timed
+    strided = torch.ones(6, 8)[:, ::2]
+    assert _gemm._layout(strided) == "S" and torch.equal(_gemm.matmul(strided, b), strided @ b)
+    assert _gemm.choose_matmul(6, 4, 5, "NN", torch.float64) == "mm"
+    monkeypatch.setenv(_gemm.GEMM_ENV, "packed")
+    assert _gemm.choose_matmul(9, 4, 5, "NN") == "mm"
+    assert torch.equal(_gemm.matmul(a, b), a @ b) and len(calls) == 2
+
+
+def test_the_real_matmul_timer_and_rates_cover_every_path():
+    paths = _gemm.MATMUL_PATHS if _gemm.available()["onednn"] else ("mm",)
+    for layout in ("NN", "TN", "NT", "TT"):
+        timings = _gemm._time_matmul(paths, 8, 16, 32, layout, rounds=1)
+        assert set(timings) == set(paths) and all(t > 0 for t in timings.values())
+    rates = _gemm.matmul_rates(32, 32, 32, reps=1)
+    assert set(rates) == set(paths) and all(r > 0 for r in rates.values())
+
+
+def test_a_sequence_choice_is_timed_on_its_length_class():
+    assert [_gemm.sequence_steps(n) for n in (1, 16, 17, 32, 33, 60, 200)] == [16, 16, 32, 32, 64, 64, 64]

@@ -61,8 +61,8 @@ class _PackedLinear:
     :func:`motionzoo.models.layers._gemm.choose`'s: timed once per shape, batch and thread
     count and cached on disk per CPU model, ISA and torch version (``$MOTIONZOO_GEMM`` forces
     one). The same choice the training kernels make, so a machine whose packed GEMM loses to
-    oneDNN (AVX-512) or to plain ``mm`` steps on the winner. The bias is added in place after the
-    product (the paths agree to float32 rounding). Elsewhere than float32 CPU: ``addmm``.
+    oneDNN (AVX-512) or to plain ``mm`` steps on the winner. The bias goes into the product
+    (the paths agree to float32 rounding). Elsewhere than float32 CPU: ``addmm``.
     """
 
     def __init__(self, w: torch.Tensor, b: torch.Tensor | None, batch: int):
@@ -73,11 +73,12 @@ class _PackedLinear:
             self.gemm = StepGemm(self.w, self.batch)
             self.mode = self.gemm.path
 
-    def __call__(self, x: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+    def __call__(self, x: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
         """The product, in ``out`` or (the prepacked paths allocate theirs) a new tensor."""
         if self.gemm is not None and self.gemm.w is None:   # packed, onednn, linear
-            y = self.gemm(x)
-            return y if self.b is None else y.add_(self.b)
+            return self.gemm(x, self.b)
+        if out is None:
+            out = x.new_empty(x.shape[0], self.w.shape[1])
         if self.b is not None:
             torch.addmm(self.b, x, self.w, out=out)
         else:
@@ -216,8 +217,10 @@ class FrameStepper:
             kind = _LSTMStep if isinstance(layer, MotionLSTM) else _GRUStep
             self.layers.append(kind(layer, in_dim, self.batch, dtype, device))
             in_dim = layer.cell.units
-        self.head = [(_value(d.kernel).to(dtype).to(device),
-                      _value(d.bias).to(dtype).to(device) if getattr(d, "use_bias", True) else None)
+        # the head's products on the machine's GEMM path for their shape, as the layers'
+        self.head = [_PackedLinear(_value(d.kernel).to(dtype).to(device),
+                                   _value(d.bias).to(dtype).to(device) if getattr(d, "use_bias", True)
+                                   else None, self.batch)
                      for d in model.head_layers]
         # a stochastic head's linear layer gives its packed parameters; the frame comes after
         self.dist = model.output_distribution
@@ -271,8 +274,8 @@ class FrameStepper:
             h = layer()
             if i + 1 < len(self.layers):
                 self.layers[i + 1].input().copy_(h)
-        for w, b in self.head:
-            h = torch.mm(h, w) if b is None else torch.addmm(b, h, w)
+        for linear in self.head:
+            h = linear(h)
         if self.dist is not None:
             return self.dist.shift(h, frame) if self.residual else h
         if self.residual:

@@ -97,7 +97,7 @@ class _WeightGrads(torch.autograd.Function):
         d_kernel = d_rec = None
         if needs[0] or needs[1]:
             # (F + U, 4U): [dW; dU], its columns back in Keras's gate order
-            d_w = _swap_last_gates(torch.mm(s.xh[:s.steps].reshape(T * B, W).t(), dZ))
+            d_w = _swap_last_gates(_gemm.matmul(s.xh[:s.steps].reshape(T * B, W).t(), dZ))
             d_kernel = d_w[:ctx.F] if needs[0] else None
             d_rec = d_w[ctx.F:] if needs[1] else None
         d_bias = _swap_last_gates(dZ.sum(0)) if ctx.has_bias and needs[2] else None
@@ -461,7 +461,7 @@ class _Sequence(torch.autograd.Function):
                 carry = torch.where(real[t], torch.zeros_like(d_x), d_x)
                 if d_frames is not None:
                     d_frames[:, t] = torch.where(real[t], d_x, torch.zeros_like(d_x))
-        d_kernel = torch.mm(ctx.top.reshape(T * B, -1).t(), total.reshape(T * B, P)) if needs[3] else None
+        d_kernel = _gemm.matmul(ctx.top.reshape(T * B, -1).t(), total.reshape(T * B, P)) if needs[3] else None
         d_bias = total.sum((0, 1)) if ctx.has_bias and needs[4] else None
         ctx.kept = ctx.top = None
         return (None, d_frames, None, d_kernel, d_bias, None, None, d_condition, *tokens)

@@ -17,6 +17,8 @@ operation, dtype, B x K x N and the thread count):
   float32 accumulation does); float32 tensors never go through bfloat16.
 
 All float32 paths compute the same sum in another order: they differ by float32 rounding only.
+:func:`matmul` makes the same choice (``mm`` or oneDNN) for the products over all steps at
+once (input projections, weight and input gradients), per shape and operand layout.
 :func:`choose_sequence` makes the same kind of choice between the zoo's LSTM kernel and
 torch's fused one (``torch._VF.lstm``, oneDNN on CPU) for sigmoid-gated layers. Timings jitter
 on a busy machine, so another path must beat the default (``"mm"``, ``"kernel"``) by 3 %
@@ -58,7 +60,9 @@ SEQUENCE_IMPLS = ("kernel", "torch")
 GEMM_ENV, SEQUENCE_ENV = "MOTIONZOO_GEMM", "MOTIONZOO_LSTM"
 #: 2: the file records the candidates it was timed among (a cache timed before a path existed
 #: kept choosing without it: oneDNN, 1.3x mm at generation's 32 x 2000 x 4000, was never timed)
-CACHE_VERSION = 2
+#: 3: the kernels' sequence-level products got their own choice (:func:`matmul`), so the
+#: kernel-or-torch choices timed against the old kernel are timed again
+CACHE_VERSION = 3
 #: the ISA flags of /proc/cpuinfo that decide which GEMM is fastest (part of the cache key)
 ISA_FLAGS = ("avx", "avx2", "fma", "avx512f", "avx512bw", "avx512vl", "avx512_vnni",
              "avx512_bf16", "avx512_fp16", "amx_tile", "amx_bf16", "amx_int8", "asimd", "sve")
@@ -187,20 +191,22 @@ class StepGemm:
         elif self.path == "onednn" and self.batch > 0:
             self.packed = torch.ops.mkldnn._reorder_linear_weight(self.wt, self.batch)
 
-    def _product(self, x: torch.Tensor) -> torch.Tensor:
+    def _product(self, x: torch.Tensor, bias: torch.Tensor | None = None) -> torch.Tensor:
         if self.cast:
             x = x.float()
+            bias = None if bias is None else bias.float()
         if self.w is not None:
-            return torch.mm(x, self.w)
+            return torch.mm(x, self.w) if bias is None else torch.addmm(bias, x, self.w)
         if self.packed is None or x.shape[0] != self.batch:
-            return torch.nn.functional.linear(x, self.wt)
+            return torch.nn.functional.linear(x, self.wt, bias)
         x = x if x.is_contiguous() else x.contiguous()
         if self.path == "packed":
-            return torch.ops.mkl._mkl_linear(x, self.packed, self.wt, None, self.batch)
-        return torch.ops.mkldnn._linear_pointwise(x, self.packed, None, "none", [], "")
+            return torch.ops.mkl._mkl_linear(x, self.packed, self.wt, bias, self.batch)
+        return torch.ops.mkldnn._linear_pointwise(x, self.packed, bias, "none", [], "")
 
-    def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        y = self._product(x)
+    def __call__(self, x: torch.Tensor, bias: torch.Tensor | None = None) -> torch.Tensor:
+        """``x @ w`` (``+ bias``, added inside the product where the path can)."""
+        y = self._product(x, bias)
         return y.to(self.dtype) if self.cast else y
 
     def add_to(self, out: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
@@ -391,6 +397,128 @@ def choose(batch: int, K: int, N: int, dtype: torch.dtype = torch.float32,
                    lambda: _time_gemm(allowed, batch, K, N, dtype, op), default="mm")
 
 
+# ------------------------------------------------------------------------ sequence-level products
+#: the paths of :func:`matmul`, the products over all of a sequence's steps at once
+MATMUL_PATHS = ("mm", "onednn")
+
+
+def _layout(t: torch.Tensor) -> str:
+    """``"N"`` for a row-major matrix, ``"T"`` for a transposed view of one, ``"S"`` otherwise."""
+    if t.is_contiguous():
+        return "N"
+    return "T" if t.t().is_contiguous() else "S"
+
+
+def _matmul_on(path: str, a: torch.Tensor, b: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
+    if path == "onednn":   # a @ b as an inner product on b.t(), a (N, K) weight view: no copy
+        return torch.ops.mkldnn._linear_pointwise(a, b.t(), bias, "none", [], "")
+    return torch.mm(a, b) if bias is None else torch.addmm(bias, a, b)
+
+
+def _time_matmul(paths: tuple[str, ...], M: int, K: int, N: int, layout: str,
+                 rounds: int = 3) -> dict[str, float]:
+    """Seconds per ``(M, K) @ (K, N)`` product of each path, operands laid out as ``layout``."""
+    g = torch.Generator().manual_seed(0)
+    a = torch.randn(M, K, generator=g) if layout[0] != "T" else torch.randn(K, M, generator=g).t()
+    b = torch.randn(K, N, generator=g) if layout[1] != "T" else torch.randn(N, K, generator=g).t()
+    steps = int(min(20, max(1, 5e8 // max(1, 2 * M * K * N))))
+    best = dict.fromkeys(paths, float("inf"))
+    with torch.no_grad():
+        for path in paths:
+            _matmul_on(path, a, b, None)   # warm-up: first-call allocations, oneDNN's primitive
+        for _ in range(rounds):   # interleaved, so a neighbour's load hits every path alike
+            for path in paths:
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    _matmul_on(path, a, b, None)
+                best[path] = min(best[path], (time.perf_counter() - t0) / steps)
+    return best
+
+
+def choose_matmul(M: int, K: int, N: int, layout: str = "NN", dtype: torch.dtype = torch.float32,
+                  device: torch.device | str = "cpu") -> str:
+    """The path (:data:`MATMUL_PATHS`) for a sequence-level ``(M, K) @ (K, N)`` product here.
+
+    These are the products over all steps at once (input projections, weight and input
+    gradients). On some CPUs oneDNN's inner product runs them at twice MKL's ``mm`` (MKL keeps
+    to its AVX2 code on AMD's AVX-512 parts), on others not; so each shape class is timed once
+    and cached like :func:`choose`. ``$MOTIONZOO_GEMM=onednn`` forces oneDNN, any other value
+    ``mm``.
+
+    Args:
+        M, K, N: the product's dimensions.
+        layout: two letters, ``"N"`` (row-major) or ``"T"`` (a transposed view) per operand.
+        dtype, device: of the operands; only float32 CPU products have a choice.
+
+    Example:
+        >>> choose_matmul(64, 8, 32) in MATMUL_PATHS
+        True
+    """
+    allowed = (MATMUL_PATHS if torch.device(device).type == "cpu" and dtype == torch.float32
+               and available()["onednn"] else ("mm",))
+    forced = _forced(GEMM_ENV, GEMM_PATHS)
+    if forced is not None:
+        return forced if forced in allowed else "mm"
+    shape_class = f"matmul:{layout}:float32:{M}x{K}x{N}:{_threads()}"
+    return _decide(shape_class, allowed, lambda: _time_matmul(allowed, M, K, N, layout), default="mm")
+
+
+def matmul(a: torch.Tensor, b: torch.Tensor, bias: torch.Tensor | None = None) -> torch.Tensor:
+    """``a @ b`` (``+ bias``) for 2-D ``a``, ``b`` on this machine's faster path for the shape.
+
+    The paths differ by float32 rounding only (the same sum in another order).
+
+    Example:
+        >>> a, b = torch.ones(4, 3), torch.ones(3, 2)
+        >>> matmul(a, b, bias=torch.ones(2)).tolist()
+        [[4.0, 4.0], [4.0, 4.0], [4.0, 4.0], [4.0, 4.0]]
+    """
+    (M, K), N = a.shape, b.shape[1]
+    layout = _layout(a) + _layout(b)
+    if "S" in layout or 0 in (M, K, N):
+        path = "mm"
+    else:
+        path = choose_matmul(M, K, N, layout, a.dtype, a.device)
+    return _matmul_on(path, a, b, bias)
+
+
+def matmul_rates(M: int = 2048, K: int = 2048, N: int = 2048, reps: int = 7) -> dict[str, float]:
+    """GFLOP/s of each float32 :func:`matmul` path here at ``(M, K) @ (K, N)``: the best of
+    ``reps`` timings after half a second of warm-up (a cold median reads a peak low). For the
+    benchmarks' peaks: the machine's peak is the best path's.
+
+    Example:
+        >>> set(matmul_rates(64, 64, 64, reps=1)) <= set(MATMUL_PATHS)
+        True
+    """
+    paths = MATMUL_PATHS if available()["onednn"] else ("mm",)
+    g = torch.Generator().manual_seed(0)
+    a, b = torch.randn(M, K, generator=g), torch.randn(K, N, generator=g)
+    inner = max(1, int(2e8 // (2 * M * K * N)))   # small shapes: many products per timing
+    best = dict.fromkeys(paths, float("inf"))
+    with torch.no_grad():
+        for path in paths:
+            t_end = time.perf_counter() + 0.25
+            while time.perf_counter() < t_end:   # clocks and thread pools up to speed
+                _matmul_on(path, a, b, None)
+        for _ in range(reps):
+            for path in paths:
+                t0 = time.perf_counter()
+                for _ in range(inner):
+                    _matmul_on(path, a, b, None)
+                best[path] = min(best[path], (time.perf_counter() - t0) / inner)
+    return {path: 2 * M * K * N / t / 1e9 for path, t in best.items()}
+
+
+def addmm_(out: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``out += a @ b`` in place, the product on :func:`matmul`'s path (``addmm_`` for ``mm``)."""
+    (M, K), N = a.shape, b.shape[1]
+    layout = _layout(a) + _layout(b)
+    if "S" in layout or 0 in (M, K, N) or choose_matmul(M, K, N, layout, a.dtype, a.device) == "mm":
+        return out.addmm_(a, b)
+    return out.add_(_matmul_on("onednn", a, b, None))
+
+
 # ------------------------------------------------------------------------ whole sequences
 def _time_sequence(impls: dict[str, Callable[..., object]], batch: int, features: int, units: int,
                    train: bool = True, steps: int = 16, rounds: int = 2) -> dict[str, float]:
@@ -419,12 +547,24 @@ def _time_sequence(impls: dict[str, Callable[..., object]], batch: int, features
     return best
 
 
+def sequence_steps(length: int) -> int:
+    """The frames a sequence choice is timed on for a sequence of ``length``: 16, 32 or 64.
+
+    The two implementations' fixed costs differ, so which is faster depends on the length
+    (oneDNN's fused LSTM won at 16 frames of 64 x 256 and lost by 15 % at 60 on an AVX-512
+    machine); beyond 64 frames the per-frame costs decide alone.
+    """
+    return 16 if length <= 16 else 32 if length <= 32 else 64
+
+
 def choose_sequence(batch: int, features: int, units: int, dtype: torch.dtype,
-                    device: torch.device | str, impls: dict[str, Callable[..., object]]) -> str:
+                    device: torch.device | str, impls: dict[str, Callable[..., object]],
+                    length: int = 16) -> str:
     """``"kernel"`` or ``"torch"`` for a sigmoid-gated LSTM sequence of this shape on this machine.
 
     Args:
         batch, features, units: B, F and U of the layer.
+        length: the sequence's frames (timed on :func:`sequence_steps` of them, its own class).
         dtype, device: of its tensors; only float32 CPU tensors are timed (else ``"kernel"``).
         impls: ``{"kernel": fn, "torch": fn}``, each ``fn(x, h0, c0, W, U, b) -> (H, h, c)``,
             timed on a few frames of random data.
@@ -441,7 +581,9 @@ def choose_sequence(batch: int, features: int, units: int, dtype: torch.dtype,
 
     # the kernel with its fused pointwise op is another contender than without: its own class
     fused = ":fused" if _fused.lstm_pointwise() is not None else ""
+    steps = sequence_steps(length)
     shape_class = (f"lstm:{'train' if train else 'infer'}:float32:{batch}x{features}x{units}"
-                   f":{_threads()}{fused}")
+                   f":T{steps}:{_threads()}{fused}")
     return _decide(shape_class, SEQUENCE_IMPLS,
-                   lambda: _time_sequence(impls, batch, features, units, train), default="kernel")
+                   lambda: _time_sequence(impls, batch, features, units, train, steps=steps),
+                   default="kernel")

@@ -103,12 +103,8 @@ class LSTMSequence(torch.autograd.Function):
         hard = gate == "hard_sigmoid_keras2"
         k, rk, b = (_hard_sigmoid_affine(kernel, recurrent_kernel, bias, U) if hard
                     else (kernel, recurrent_kernel, bias))
-        G = torch.empty(T, B, 4 * U, **opts)  # pre-activations, then activated gates
-        x2 = x.reshape(T * B, F)
-        if b is not None:
-            torch.addmm(b, x2, k, out=G.view(T * B, 4 * U))
-        else:
-            torch.mm(x2, k, out=G.view(T * B, 4 * U))
+        # pre-activations, then activated gates
+        G = _gemm.matmul(x.reshape(T * B, F), k, b).view(T, B, 4 * U)
         C = torch.empty(T, B, U, **opts)
         TC = torch.empty(T, B, U, **opts)  # tanh(c), kept: backward would otherwise redo it
         H = torch.empty(T, B, U, **opts)
@@ -201,17 +197,17 @@ class LSTMSequence(torch.autograd.Function):
         d_x = d_h0 = d_c0 = d_kernel = d_rec = d_bias = None
         needs = ctx.needs_input_grad
         if needs[0]:
-            d_x = torch.mm(dZ, kernel.t()).view(T, B, F)
+            d_x = _gemm.matmul(dZ, kernel.t()).view(T, B, F)
         if needs[1]:
             d_h0 = dh
         if needs[2]:
             d_c0 = dc
         if needs[3]:
-            d_kernel = torch.mm(x.reshape(T * B, F).t(), dZ)
+            d_kernel = _gemm.matmul(x.reshape(T * B, F).t(), dZ)
         if needs[4]:
-            d_rec = torch.mm(h0.t(), G[0])
+            d_rec = _gemm.matmul(h0.t(), G[0])
             if T > 1:
-                d_rec.addmm_(H[:-1].reshape((T - 1) * B, U).t(), G[1:].reshape((T - 1) * B, 4 * U))
+                _gemm.addmm_(d_rec, H[:-1].reshape((T - 1) * B, U).t(), G[1:].reshape((T - 1) * B, 4 * U))
         if ctx.has_bias and needs[5]:
             d_bias = dZ.sum(0)
         return d_x, d_h0, d_c0, d_kernel, d_rec, d_bias, None
@@ -230,10 +226,10 @@ class GRUSequence(torch.autograd.Function):
         opts = dict(dtype=x.dtype, device=x.device)
         x2 = x.reshape(T * B, F)
         if bias is not None:
-            Xp = torch.addmm(bias[0], x2, kernel).view(T, B, 3 * U)
+            Xp = _gemm.matmul(x2, kernel, bias[0]).view(T, B, 3 * U)
             b_rec = bias[1]
         else:
-            Xp = torch.mm(x2, kernel).view(T, B, 3 * U)
+            Xp = _gemm.matmul(x2, kernel).view(T, B, 3 * U)
             b_rec = None
         # per step, saved for backward: [z, r, recurrent_h, hh] (hh = tanh candidate)
         S = torch.empty(T, B, 4 * U, **opts)

@@ -87,13 +87,13 @@ def _torch_lstm(x, h0, c0, W, U, b):
 
 def _sigmoid_lstm_impl(x, h0) -> str:
     """``"kernel"`` or ``"torch"``: the faster of the two on this machine for this shape."""
-    _, B, F = x.shape
+    T, B, F = x.shape
 
     def kernel(x, h0, c0, W, U, b):
         return K.lstm_sequence(x, h0, c0, W, U, b, "sigmoid")
 
     return _gemm.choose_sequence(B, F, h0.shape[1], x.dtype, x.device,
-                                 {"kernel": kernel, "torch": _torch_lstm})
+                                 {"kernel": kernel, "torch": _torch_lstm}, length=T)
 
 
 def _fast_gate(x: torch.Tensor, gate: str | None, fn) -> torch.Tensor:
