@@ -9,7 +9,9 @@ RMSprop update) of
 - (b) ``torch.nn.LSTM`` of the same size (oneDNN, sigmoid gates) + ``torch.nn.Linear``,
   a plain torch step with ``torch.optim.RMSprop``;
 - (s) the zoo stack with sigmoid gates (``lstm3_long_small``'s), where MotionLSTM picks the
-  faster of its kernel and torch's fused LSTM on this machine.
+  faster of its kernel and torch's fused LSTM on this machine;
+- (zb, with ``--bf16``) the zoo stack under Keras' ``mixed_bfloat16`` policy, whose per-step
+  products take the bfloat16 GEMM where the CPU has ``avx512_bf16`` / ``amx_bf16``.
 
 It prints the CPU's ISA flags, the float32 matmul rate at 2048^3 and at the per-step shape
 (B x U x 4U) measured in the same run, and the per-machine GEMM / sequence choices the zoo's
@@ -91,16 +93,18 @@ def make_variant(kind, layers, units, time, batch, features):
 
     inputs = keras.Input((time, features))
     h = inputs
+    # (zb): the zoo stack under Keras' mixed_bfloat16 policy (bfloat16 compute, float32 weights)
+    policy = {"dtype": "mixed_bfloat16"} if kind == "zb" else {}
     for i in range(layers):
         kw = dict(return_sequences=i < layers - 1, kernel_initializer="orthogonal",
                   recurrent_initializer="glorot_normal", unit_forget_bias=False)
-        if kind == "z":
-            h = MotionLSTM(units, **kw)(h)
+        if kind in ("z", "zb"):
+            h = MotionLSTM(units, **kw, **policy)(h)
         elif kind == "s":
             h = MotionLSTM(units, recurrent_activation="sigmoid", **kw)(h)
         else:
             h = keras.layers.LSTM(units, recurrent_activation=hard_sigmoid_keras2, **kw)(h)
-    model = keras.Model(inputs, keras.layers.Dense(features)(h))
+    model = keras.Model(inputs, keras.layers.Dense(features, **policy)(h))
     model.compile(optimizer=keras.optimizers.RMSprop(1e-3), loss="mse")
 
     def step():
@@ -181,7 +185,7 @@ def run_memory(kind, size, mem_steps):
     return json.loads(out.strip().splitlines()[-1])
 
 
-def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput, sigmoid=True):
+def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput, sigmoid=True, bf16=False):
     import motionzoo  # noqa: F401
 
     print(f"\n== {name}: {size['layers']} layers x {size['units']} units, T={size['time']}, "
@@ -189,7 +193,7 @@ def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput, sigmoid=T
     peak, peak_rates = measure_matmul_peak()
     step_shape = (size["batch"], size["units"], 4 * size["units"])
     step_peak, step_rates = measure_matmul_peak(shape=step_shape)
-    kinds = ["z", "b"] + (["s"] if sigmoid else []) + ([] if skip_a else ["a"])
+    kinds = ["z", "b"] + (["s"] if sigmoid else []) + (["zb"] if bf16 else []) + ([] if skip_a else ["a"])
     steps = {k: make_variant(k, **size) for k in kinds}
     for k in kinds:
         steps[k]()  # warm-up
@@ -214,7 +218,7 @@ def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput, sigmoid=T
     print(f"step FLOPs (matmuls): {flops / 1e9:.0f} GFLOP ({small / 1e9:.0f} of them per-step products); "
           f"GEMM bound of a step at those two rates: {bound:.3f} s")
     label = {"z": "zoo MotionLSTM", "a": "stock keras LSTM (hard_sigmoid_keras2)", "b": "torch.nn.LSTM",
-             "s": "zoo MotionLSTM, sigmoid gates"}
+             "s": "zoo MotionLSTM, sigmoid gates", "zb": "zoo MotionLSTM, mixed_bfloat16"}
     for k in kinds:
         gf = flops / med[k] / 1e9
         print(f"  ({k}) {label[k]:40s} median {med[k]:7.3f} s/step over {len(times[k])} reps "
@@ -225,6 +229,12 @@ def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput, sigmoid=T
     print(f"  speed z relative to b: {med['b'] / med['z']:.2f}x   (target >= 1.1x, issue 20)")
     if "s" in med:
         print(f"  speed s relative to b (same gates): {med['b'] / med['s']:.2f}x")
+    if "zb" in med:
+        from motionzoo.models.layers import _gemm
+
+        isa = "with" if _gemm.has_bf16_isa() else "without (float32 products on float32 copies)"
+        print(f"  speed zb (mixed_bfloat16) relative to z (float32): {med['z'] / med['zb']:.2f}x, "
+              f"on a CPU {isa} bfloat16 instructions")
     print_choices()
     del steps
     mem = {k: run_memory(k, size, mem_steps) for k in ("z", "b")}
@@ -262,6 +272,8 @@ def main(argv=None):
     p.add_argument("--skip-stock", action="store_true", help="skip (a), stock keras.layers.LSTM")
     p.add_argument("--no-throughput", action="store_true")
     p.add_argument("--skip-sigmoid", action="store_true", help="skip (s), MotionLSTM with sigmoid gates")
+    p.add_argument("--bf16", action="store_true",
+                   help="also time (zb), the zoo stack under the mixed_bfloat16 dtype policy")
     p.add_argument("--_memory-child", dest="memory_child", default=None, help=argparse.SUPPRESS)
     p.add_argument("--_size", dest="size_json", default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -274,7 +286,8 @@ def main(argv=None):
                                         batch=args.batch, features=args.features)
         reps = args.reps or (3 if name == "paper" else 5)
         bench(name, size, reps, min(reps, args.stock_reps), args.mem_steps, args.skip_stock,
-              throughput=not args.no_throughput and name == "paper", sigmoid=not args.skip_sigmoid)
+              throughput=not args.no_throughput and name == "paper", sigmoid=not args.skip_sigmoid,
+              bf16=args.bf16)
 
 
 if __name__ == "__main__":

@@ -110,7 +110,7 @@ def test_preset_carries_its_conventions_and_prints_its_licence_once(capsys):
     assert conv.skeleton.n_joints == 22 and PRESET in motionzoo.list_presets()
 
 
-@pytest.mark.parametrize("name", [PRESET, "lstm3_small", "lstm3_long_small_gauss"])
+@pytest.mark.parametrize("name", [PRESET, "lstm3_small", "lstm3_long_small_gauss", "lstm3_long_small_384"])
 def test_preset_regenerates_the_figures_of_its_card(name, bvh_dir):
     """The CI check of the shipped weights: same takes, same frames, the card's figures."""
     spec = preset_card(name)["regression"]

@@ -45,6 +45,8 @@ def main() -> None:
                     help="test takes (file names) the CI check regenerates from")
     ap.add_argument("--command", default=None, help="the training command, for the card")
     ap.add_argument("--minutes", type=float, default=14, help="training time, for the card")
+    ap.add_argument("--description", default=None,
+                    help="the card's one line (default: the zoo entry's), e.g. for a run with overrides")
     ap.add_argument("--n-seeds", type=int, default=128)
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--out-root", type=Path, default=REPO / "motionzoo" / "presets")
@@ -83,7 +85,7 @@ def main() -> None:
               f"validation), {len(test)} held out"),
         split=(f"by take: file_split(seed={args.split_seed}, test_share={args.test_share}) of "
                f"benchmarks/quality.py over the sorted file names"),
-        n_seeds=args.n_seeds, n_frames=args.frames, dtype=args.dtype)
+        n_seeds=args.n_seeds, n_frames=args.frames, dtype=args.dtype, description=args.description)
     print((directory / "PRESET.md").read_text())
     for f in sorted(directory.iterdir()):
         print(f"{f.name}: {f.stat().st_size:,} bytes")
