@@ -59,13 +59,21 @@ def _scale(cm_per_unit: Any) -> str:
     return "unknown" if cm_per_unit is None else f"{cm_per_unit:g}"
 
 
+def _overrides(overrides: Mapping | None) -> str:
+    """`` with `units: 384` `` for a run whose entry was trained with overrides, else ``""``."""
+    if not overrides:
+        return ""
+    return " with " + ", ".join(f"`{k}: {v}`" for k, v in overrides.items())
+
+
 def _licence_and_training(card: Mapping) -> list[str]:
     """The card's licence section and the first lines of its training section (every preset)."""
     t = card["training"]
     return ["## Licence", "",
             f"{card['licence']['name']} ({card['licence']['url']}): {card['licence']['attribution']}.",
             "", "## Training", "",
-            f"- recipe: zoo entry `{card['config']['name']}` ({card['n_params']:,} parameters)",
+            f"- recipe: zoo entry `{card['config']['name']}`{_overrides(t.get('overrides'))} "
+            f"({card['n_params']:,} parameters)",
             f"- command: `{t['command']}`", f"- data: {t['data']}", f"- split: {t['split']}"]
 
 
@@ -205,6 +213,7 @@ def make_preset(run_dir: str | os.PathLike, name: str, *, out_root: str | os.Pat
                     "bytes": (directory / WEIGHTS).stat().st_size},
         "licence": dict(licence),
         "training": {"command": command, "data": data, "split": split,
+                     "overrides": run.training.get("overrides") or None,
                      "epochs": run.metrics.get("epochs", state.get("epochs_done")),
                      "best_val_loss": state.get("best"),
                      "validation": {k: _clean(v) for k, v in run.metrics.items()},

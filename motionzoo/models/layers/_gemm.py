@@ -473,13 +473,16 @@ def matmul(a: torch.Tensor, b: torch.Tensor, bias: torch.Tensor | None = None) -
         >>> matmul(a, b, bias=torch.ones(2)).tolist()
         [[4.0, 4.0], [4.0, 4.0], [4.0, 4.0], [4.0, 4.0]]
     """
+    return _matmul_on(_matmul_path(a, b), a, b, bias)
+
+
+def _matmul_path(a: torch.Tensor, b: torch.Tensor) -> str:
+    """:func:`choose_matmul`'s path for these operands (``mm`` for strided or empty ones)."""
     (M, K), N = a.shape, b.shape[1]
     layout = _layout(a) + _layout(b)
     if "S" in layout or 0 in (M, K, N):
-        path = "mm"
-    else:
-        path = choose_matmul(M, K, N, layout, a.dtype, a.device)
-    return _matmul_on(path, a, b, bias)
+        return "mm"
+    return choose_matmul(M, K, N, layout, a.dtype, a.device)
 
 
 def matmul_rates(M: int = 2048, K: int = 2048, N: int = 2048, reps: int = 7) -> dict[str, float]:
@@ -512,9 +515,7 @@ def matmul_rates(M: int = 2048, K: int = 2048, N: int = 2048, reps: int = 7) -> 
 
 def addmm_(out: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """``out += a @ b`` in place, the product on :func:`matmul`'s path (``addmm_`` for ``mm``)."""
-    (M, K), N = a.shape, b.shape[1]
-    layout = _layout(a) + _layout(b)
-    if "S" in layout or 0 in (M, K, N) or choose_matmul(M, K, N, layout, a.dtype, a.device) == "mm":
+    if _matmul_path(a, b) == "mm":
         return out.addmm_(a, b)
     return out.add_(_matmul_on("onednn", a, b, None))
 
