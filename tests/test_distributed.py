@@ -219,10 +219,19 @@ def test_two_processes_reach_the_weights_of_one_with_the_whole_batch(tmp_path):
     one = subprocess.run([sys.executable, worker, str(tmp_path / "one.npz")], env=_env(),
                          capture_output=True, text=True, timeout=300)
     assert one.returncode == 0, one.stderr[-2000:]
-    two = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nnodes", "1",
-                          "--nproc-per-node", "2", "--master-addr", "127.0.0.1",
-                          "--master-port", str(_free_port()), worker, str(tmp_path / "two.npz")],
-                         env=_env(), capture_output=True, text=True, timeout=300)
+    def run_two():
+        return subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nnodes", "1",
+                               "--nproc-per-node", "2", "--master-addr", "127.0.0.1",
+                               "--master-port", str(_free_port()), worker, str(tmp_path / "two.npz")],
+                              env=_env(), capture_output=True, text=True, timeout=300)
+
+    two = run_two()
+    if two.returncode != 0 and "terminate called without an active exception" in two.stderr:
+        # a rank aborting in C++ (std::terminate, no Python error) in 3 of about 75 launches on
+        # a 2-core machine (2026-12-24, once in CI), cause not pinned (not reproduced with
+        # torchrun alone in 55); a second launch tells it from a failure of the training
+        # itself, which fails both
+        two = run_two()
     # the ranks' own output comes first, torchrun's summary of the failed rank last
     assert two.returncode == 0, two.stderr[:4000] + "\n...\n" + two.stderr[-1500:]
     a, b = np.load(tmp_path / "one.npz"), np.load(tmp_path / "two.npz")
