@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 
+import numpy as np
 import pytest
 import torch
 
@@ -76,6 +77,42 @@ def test_fused_step_gives_the_unfused_results_to_float32_rounding(fused_switch, 
         # over 7 chained steps: 3e-6 relative at most here
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5 * float(b.abs().max()))
         assert not torch.equal(a, torch.zeros_like(a))
+
+
+@needs_build
+def test_the_fused_tanh_is_within_two_ulp_of_the_exact_one_everywhere(fused_switch):
+    fused_switch(True)
+    ops = _fused.lstm_pointwise()
+    # every 5th float32 from 1e-9 to 12 (both branches, the switch at 0.55, the saturation)
+    bits = np.arange(np.float32(1e-9).view(np.int32), np.float32(12.0).view(np.int32), 5, dtype=np.int32)
+    x = np.concatenate([bits.view(np.float32), -bits[::97].view(np.float32)])
+    got = ops.tanh(torch.from_numpy(x)).numpy().astype(np.float64)
+    exact = np.tanh(x.astype(np.float64))
+    ulps = np.abs(got - exact) / np.spacing(np.abs(exact).astype(np.float32)).astype(np.float64)
+    assert ulps.max() <= 2.0 and ulps.mean() < 0.25
+    special = ops.tanh(torch.tensor([0.0, float("inf"), -float("inf"), 100.0, -100.0, 1e-30, float("nan")]))
+    assert special[:6].tolist() == [0.0, 1.0, -1.0, 1.0, -1.0, pytest.approx(1e-30, rel=1e-6)]
+    assert torch.isnan(special[6])
+
+
+@needs_build
+def test_the_cell_adds_a_bias_row_by_row_as_the_pre_activations_would(fused_switch):
+    """A (B, 4U) bias is the step product of a GEMM that cannot add in place: the same results,
+    bit for bit, as adding it to the pre-activations first."""
+    fused_switch(True)
+    ops = _fused.lstm_pointwise()
+    g = torch.Generator().manual_seed(3)
+    z, extra = torch.randn(B, 4 * U, generator=g), torch.randn(B, 4 * U, generator=g)
+    c = torch.randn(B, U, generator=g)
+    outs = []
+    for pre, bias in ((z + extra, None), (z.clone(), extra)):
+        h, cn, tc = (torch.empty(B, U) for _ in range(3))
+        ops.cell_forward(pre, c, bias, h, cn, tc, 3 * U, 2 * U, _fused.GATE_CODES["sigmoid"])
+        outs.append((pre, h, cn, tc))
+    for a, b in zip(*outs):
+        assert torch.equal(a, b)
+    with pytest.raises(RuntimeError, match=r"bias must be float32 \(4U,\) or \(B, 4U\)"):
+        ops.cell_forward(z, c, extra[:2], *(torch.empty(B, U) for _ in range(3)), 3 * U, 2 * U, 0)
 
 
 @needs_build

@@ -5,15 +5,18 @@ update and ``h = o tanh(c)`` (seven torch ops), and in a feedback unroll's backw
 more. At ``lstm3_long_small``'s size (batch 64, 256 units) each op costs 10-35 us, mostly
 dispatch and passes over memory, so the pointwise work was a quarter of an auto-conditioned
 training step. ``_fused_lstm.cpp`` does each in one pass over the batch rows with ATen's
-vectorised float math (the Sleef ``exp`` / ``tanh`` of torch's own CPU kernels). The formulas
-are the unfused path's; results agree to float32 rounding (tests/test_fused_lstm.py). The ops:
+vectorised float math (the Sleef ``exp`` of torch's own CPU kernels, and a tanh to 1.5 ulp that
+is three times faster than Sleef's: the forward's two tanh a unit were most of its pointwise
+time). The formulas are the unfused path's; results agree to float32 rounding
+(tests/test_fused_lstm.py). The ops:
 
 - ``cell_forward``: the forward of a frame for both gate layouts (the sequence kernel's Keras
-  order i, f, c, o and the feedback unroll's i, f, o, c);
+  order i, f, c, o and the feedback unroll's i, f, o, c), adding a bias or the step's product
+  on the way;
+- ``tanh``: its tanh, for tests;
 - ``feedback_backward``: the feedback step's backward (dz and the previous cell's gradient);
-- ``sequence_backward_factors``: the sequence kernel's backward factors for all steps (one pass
-  over the saved gates instead of about ten);
-- ``sequence_backward_step``: one step of the sequence kernel's backward loop.
+- ``sequence_backward_cell``: one step of the sequence kernel's backward from its saved gates
+  (the factors and the step's gradients in one pass, while the step's gates are in cache).
 
 The op is compiled with ``torch.utils.cpp_extension`` (a C++ compiler and ninja are needed) for
 the ISA torch runs here (``torch.backends.cpu.get_cpu_capability()``: AVX2 or AVX-512; on other

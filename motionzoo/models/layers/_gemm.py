@@ -209,6 +209,12 @@ class StepGemm:
         y = self._product(x, bias)
         return y.to(self.dtype) if self.cast else y
 
+    @property
+    def adds_in_place(self) -> bool:
+        """Whether :meth:`add_to` accumulates inside the product (``addmm_``); the other paths
+        form the product and add it in a second pass, which a caller can fuse into its own."""
+        return not self.cast and (self.w is not None or self.path == "linear")
+
     def add_to(self, out: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         """``out += x @ w`` in place (one fused ``addmm_`` for the mm and linear paths)."""
         if not self.cast and self.w is not None:

@@ -10,9 +10,9 @@ the paper's models use Keras 2's hard sigmoid. These Functions compute exactly w
 - a forward loop of one GEMM per step (on the path this machine runs fastest, see ``_gemm``)
   plus in-place elementwise gate math (for hard sigmoid, ``0.2 z + 0.5`` is folded into the
   weights so a gate is one ``clamp_``);
-- a manual backward that forms every gradient factor that does not depend on the incoming
-  gradient for all steps at once, then walks the steps once (six small ops and one matmul a
-  step) to get the pre-activation gradients
+- a manual backward that walks the steps once (one fused pass over the step's saved gates and
+  one matmul a step; without the fused op, every gradient factor that does not depend on the
+  incoming gradient is formed for all steps at once first) to get the pre-activation gradients
   ``dZ`` (T, B, nU), then forms ``dW = X^T dZ``, ``dU = H_prev^T dZ`` and ``dX = dZ W^T``
   as single large matmuls over all time steps;
 - ``dZ`` written in place over the saved gate activations, so backward allocates no
@@ -114,13 +114,17 @@ class LSTMSequence(torch.autograd.Function):
         if ops is not None:   # each step's pointwise work in one pass (float32 rounding apart)
             c = c0.contiguous()
             code = _fused.GATE_CODES["clamp" if hard else "sigmoid"]   # hard: 0.2 z + 0.5 is folded in
+        in_place = step_mm.adds_in_place
         for t in range(T):
             g = G[t]
-            step_mm.add_to(g, h)
-            if ops is not None:
-                ops.cell_forward(g, c, None, H[t], C[t], TC[t], 3 * U, 2 * U, code)
+            if ops is not None:   # a product that is not added in place is added in the fused op's pass
+                product = None if in_place else step_mm(h)
+                if in_place:
+                    step_mm.add_to(g, h)
+                ops.cell_forward(g, c, product, H[t], C[t], TC[t], 3 * U, 2 * U, code)
                 h, c = H[t], C[t]
                 continue
+            step_mm.add_to(g, h)
             if hard:
                 g[:, : 2 * U].clamp_(0.0, 1.0)
                 g[:, 3 * U :].clamp_(0.0, 1.0)
@@ -152,15 +156,25 @@ class LSTMSequence(torch.autograd.Function):
         T, B, F = x.shape
         U = recurrent_kernel.shape[0]
         i, f, cc, o = G[..., :U], G[..., U : 2 * U], G[..., 2 * U : 3 * U], G[..., 3 * U :]
-        # Every factor that does not depend on the incoming gradient is formed for all steps at
-        # once, in place over the saved buffers, so the sequential loop is six small ops a step:
-        #   G's slots become K_i = tanh(z_c) g'(i), K_f = c_prev g'(f), K_c = i (1 - tanh(z_c)^2),
-        #   K_o = tanh(c) g'(o); C becomes f; OD = o (1 - tanh(c)^2).
-        ops = _fused.usable(G, C, TC, c0)
-        if ops is not None and G.is_contiguous() and C.is_contiguous() and TC.is_contiguous():
-            OD = torch.empty_like(TC)   # one pass over the saved buffers instead of about ten
-            ops.sequence_backward_factors(G, C, TC, c0.contiguous(), OD, _fused.GATE_CODES[gate])
+        dh = dh_last.clone() if dh_last is not None else torch.zeros_like(h0)
+        dc = dc_last.clone() if dc_last is not None else torch.zeros_like(c0)
+        step_mm = StepMatmul(recurrent_kernel.t(), B)  # packed (or contiguous) once, used T times
+        ops = _fused.usable(G, C, TC, c0, dh, dc, *(() if dH is None else (dH,)))
+        if ops is not None:
+            # each step's factors and gradients in one pass over its saved gates, while they are
+            # in cache (the same float ops as the factors pass and step loop below)
+            dH = None if dH is None else dH.contiguous()
+            dh, dc, c0 = dh.contiguous(), dc.contiguous(), c0.contiguous()
+            code = _fused.GATE_CODES[gate]
+            for t in range(T - 1, -1, -1):
+                ops.sequence_backward_cell(G[t], C[t - 1] if t > 0 else c0, TC[t], dh,
+                                           None if dH is None else dH[t], dc, code)
+                dh = step_mm(G[t])  # dh for step t-1
         else:
+            # Every factor that does not depend on the incoming gradient is formed for all steps
+            # at once, in place over the saved buffers, so the sequential loop is six small ops a
+            # step: G's slots become K_i = tanh(z_c) g'(i), K_f = c_prev g'(f),
+            # K_c = i (1 - tanh(z_c)^2), K_o = tanh(c) g'(o); C becomes f; OD = o (1 - tanh(c)^2).
             OD = torch.addcmul(o, o, TC * TC, value=-1.0)
             torch.mul(TC, _gate_grad(o, gate), out=o)
             k_c = torch.addcmul(i, i, cc * cc, value=-1.0)
@@ -174,25 +188,15 @@ class LSTMSequence(torch.autograd.Function):
             C.copy_(f)
             f.copy_(k_f)
             del k_f
-        dh = dh_last.clone() if dh_last is not None else torch.zeros_like(h0)
-        dc = dc_last.clone() if dc_last is not None else torch.zeros_like(c0)
-        step_mm = StepMatmul(recurrent_kernel.t(), B)  # packed (or contiguous) once, used T times
-        ops = _fused.usable(G, dh, dc, *(() if dH is None else (dH,)))
-        if ops is not None:   # each step's six small ops in one pass (the same float ops, in one loop)
-            dH = None if dH is None else dH.contiguous()
-            dh, dc = dh.contiguous(), dc.contiguous()
-        for t in range(T - 1, -1, -1):
-            g = G[t]
-            if ops is not None:
-                ops.sequence_backward_step(g, OD[t], C[t], dh, None if dH is None else dH[t], dc)
-            else:
+            for t in range(T - 1, -1, -1):
+                g = G[t]
                 if dH is not None:
                     dh.add_(dH[t])
                 dc.addcmul_(dh, OD[t])  # dc_t = dc_next + dh o (1 - tanh(c)^2)
                 g[:, 3 * U :].mul_(dh)  # dz_o
                 g[:, : 3 * U].view(B, 3, U).mul_(dc.unsqueeze(1))  # dz_i, dz_f, dz_c
                 dc.mul_(C[t])  # dc for step t-1: dc_t * f_t
-            dh = step_mm(g)  # dh for step t-1
+                dh = step_mm(g)  # dh for step t-1
         dZ = G.view(T * B, 4 * U)
         d_x = d_h0 = d_c0 = d_kernel = d_rec = d_bias = None
         needs = ctx.needs_input_grad
