@@ -4,9 +4,12 @@ BVH files become joint positions, 200-frame windows train stacked LSTMs to
 predict the next frame, generation feeds each prediction back, and IJV / MID /
 energy measure how real the result is.
 
-Importing motionzoo selects Keras' torch backend when ``KERAS_BACKEND`` is unset
-and calls ``torch.set_flush_denormal(True)`` (denormals slow the paper's LSTMs
-12-16x on CPU). The other public names are loaded on first use.
+Importing motionzoo selects Keras' torch backend when ``KERAS_BACKEND`` is unset,
+calls ``torch.set_flush_denormal(True)`` (denormals slow the paper's LSTMs
+12-16x on CPU) and, on Linux with glibc, keeps up to 1 GiB of freed memory for reuse
+(training steps stop page-faulting their buffers in again:
+``motionzoo._backend.tune_cpu_memory``; ``MOTIONZOO_CPU_MEMORY=0`` turns it off).
+The other public names are loaded on first use.
 
 Example:
     >>> import motionzoo
@@ -19,8 +22,9 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from motionzoo._backend import BackendError, ensure_torch_backend
+from motionzoo._backend import BackendError, ensure_torch_backend, tune_cpu_memory
 
+tune_cpu_memory()
 ensure_torch_backend()
 
 # Registers every serialisable layer, activation and model, so that keras.saving.load_model
