@@ -13,7 +13,8 @@ Figures printed:
 - the bound: one frame of B sequences costs ``step_flops`` of matmuls; at the float32 matmul
   peak measured in the same run that is ``B * peak / flops`` frames/s. The raw-weights
   ``FrameStepper`` (what ``generate`` uses) and ``MotionModel.step`` are timed per frame after
-  the seed, as a percentage of that bound (target >= 75%); the GEMM path each layer's step
+  the seed and the stepper's one-off set-up (printed on its own), as a percentage of that bound
+  (target >= 75%); the GEMM path each layer's step
   took (this machine's choice, ``motionzoo.models.layers._gemm``) and the ISA are printed.
 - the same-shape GEMM bound: the stepper's own per-layer products (B x (F + U) x 4U on the
   chosen paths, every layer's weights in turn, as a frame streams them) timed alone; at 32
@@ -135,6 +136,8 @@ def main() -> None:
     print(f"per frame after the seed: FrameStepper {fast:.0f} frames/s ({100 * fast / bound:.0f}% of the "
           f"bound; target >= 75%), MotionModel.step {slow:.0f} frames/s ({100 * slow / bound:.0f}%); "
           f"stepper / step {fast / slow:.2f}x")
+    setup = min(_time(lambda: synthesis.FrameStepper.from_model(model, b)) for _ in range(3))
+    print(f"FrameStepper set-up (its weights packed once per generate call): {setup * 1e3:.0f} ms")
     if gemm_s is not None:
         same = b / gemm_s
         print(f"same-shape GEMM bound (the stepper's own products alone, {gemm_s * 1e3:.2f} ms a frame): "
@@ -167,10 +170,12 @@ def gemm_seconds_per_frame(model, batch: int, frames: int = 20, reps: int = 5) -
 
 
 def _per_frame(model, seed, n: int) -> float:
-    """Seconds per generated frame once the seed has run (difference of two lengths)."""
-    t1 = _time(lambda: generate(model, seed, 1, mode="stateful", verbose=0))
+    """Seconds per generated frame once the seed has run and the stepper is made (difference of
+    two lengths: the first frame comes from the seed pass, the stepper is made for the second,
+    so both lengths include its one-off set-up)."""
+    t2 = _time(lambda: generate(model, seed, 2, mode="stateful", verbose=0))
     tn = _time(lambda: generate(model, seed, n, mode="stateful", verbose=0))
-    return max(tn - t1, 1e-9) / (n - 1)
+    return max(tn - t2, 1e-9) / (n - 2)
 
 
 def measure_matmul_peak(n: int = 2048, reps: int = 7) -> float:
