@@ -63,17 +63,11 @@ const float* opt_ptr(const c10::optional<torch::Tensor>& t, const char* name) {
 // g (B, 4U): pre-activations, activated in place (bias added first when given: (4U,) to every
 // row, or (B, 4U) row by row, a step product that its GEMM could not add in place); gate blocks at
 // column offsets i 0, f U, o oo, candidate oc. c (B, U) the previous cell. Writes h, c_new and
-// tanh(c_new) (each (B, U)); with ht (U, N) also h transposed into its columns col .. col + B
-// (the sequence kernel's store of every step's h^T, for the recurrent weights' gradient).
+// tanh(c_new) (each (B, U)).
 void cell_forward(torch::Tensor g, torch::Tensor c, c10::optional<torch::Tensor> bias, torch::Tensor h,
-                  torch::Tensor cn, torch::Tensor tc, int64_t oo, int64_t oc, int64_t gate,
-                  c10::optional<torch::Tensor> ht, int64_t col) {
+                  torch::Tensor cn, torch::Tensor tc, int64_t oo, int64_t oc, int64_t gate) {
   check(g, "gates"); check(c, "c"); check(h, "h"); check(cn, "c_new"); check(tc, "tanh(c_new)");
   const int64_t B = g.size(0), U = c.size(1);
-  float* HT = const_cast<float*>(opt_ptr(ht, "h^T"));
-  TORCH_CHECK(!HT || (ht->size(0) == U && col >= 0 && col + B <= ht->size(1)),
-              "motionzoo fused LSTM step: h^T must be (U, N) with columns col .. col + B inside it");
-  const int64_t hts = HT ? ht->stride(0) : 0;
   torch::Tensor bt = bias.has_value() && bias->defined() ? bias->contiguous() : torch::Tensor();
   TORCH_CHECK(!bt.defined() || (bt.scalar_type() == torch::kFloat && bt.numel() % (4 * U) == 0 &&
                                 (bt.dim() == 1 || (bt.dim() == 2 && bt.size(0) == B))),
@@ -102,13 +96,7 @@ void cell_forward(torch::Tensor g, torch::Tensor c, c10::optional<torch::Tensor>
         Vec n = f * Vec::loadu(cp + j, cnt) + i * cc;
         Vec t = fast_tanh(n);
         i.store(gi + j, cnt); f.store(gf + j, cnt); o.store(go + j, cnt); cc.store(gc + j, cnt);
-        const Vec hv = o * t;
-        n.store(np + j, cnt); t.store(tp + j, cnt); hv.store(hp + j, cnt);
-        if (HT) {   // a column of h^T: each thread's rows are whole cache lines of it
-          float lanes[Vec::size()];
-          hv.store(lanes, cnt);
-          for (int64_t k = 0; k < cnt; ++k) HT[(j + k) * hts + col + b] = lanes[k];
-        }
+        n.store(np + j, cnt); t.store(tp + j, cnt); (o * t).store(hp + j, cnt);
       }
     }
   });
@@ -200,9 +188,7 @@ torch::Tensor tanh_op(torch::Tensor x) {
 
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("tanh", &tanh_op);
-  m.def("cell_forward", &cell_forward, py::arg("g"), py::arg("c"), py::arg("bias"), py::arg("h"),
-        py::arg("c_new"), py::arg("tanh_c"), py::arg("oo"), py::arg("oc"), py::arg("gate"),
-        py::arg("ht") = py::none(), py::arg("col") = 0);
+  m.def("cell_forward", &cell_forward);
   m.def("feedback_backward", &feedback_backward);
   m.def("sequence_backward_cell", &sequence_backward_cell);
 }

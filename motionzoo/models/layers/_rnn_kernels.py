@@ -96,7 +96,7 @@ class LSTMSequence(torch.autograd.Function):
     """Whole-sequence LSTM, Keras gate order (i, f, c, o); see the module docstring."""
 
     @staticmethod
-    def forward(ctx, x, h0, c0, kernel, recurrent_kernel, bias, gate, training=True):
+    def forward(ctx, x, h0, c0, kernel, recurrent_kernel, bias, gate):
         T, B, F = x.shape
         U = recurrent_kernel.shape[0]
         opts = dict(dtype=x.dtype, device=x.device)
@@ -115,20 +115,13 @@ class LSTMSequence(torch.autograd.Function):
             c = c0.contiguous()
             code = _fused.GATE_CODES["clamp" if hard else "sigmoid"]   # hard: 0.2 z + 0.5 is folded in
         in_place = step_mm.adds_in_place
-        # the fused op also writes [h0, h_1 .. h_{T-1}]^T (U, T B), the recurrent weights' gradient's
-        # operand, so backward needs no transposing copy of H
-        HT = None
-        if ops is not None and training and ctx.needs_input_grad[4]:
-            HT = torch.empty(U, T * B, **opts)
-            HT[:, :B].copy_(h0.t())
         for t in range(T):
             g = G[t]
             if ops is not None:   # a product that is not added in place is added in the fused op's pass
                 product = None if in_place else step_mm(h)
                 if in_place:
                     step_mm.add_to(g, h)
-                ops.cell_forward(g, c, product, H[t], C[t], TC[t], 3 * U, 2 * U, code,
-                                 HT if t + 1 < T else None, (t + 1) * B)
+                ops.cell_forward(g, c, product, H[t], C[t], TC[t], 3 * U, 2 * U, code)
                 h, c = H[t], C[t]
                 continue
             step_mm.add_to(g, h)
@@ -149,7 +142,7 @@ class LSTMSequence(torch.autograd.Function):
         ctx.has_bias = bias is not None
         ctx.consumed = False
         ctx.set_materialize_grads(False)
-        ctx.save_for_backward(x, h0, c0, kernel, recurrent_kernel, G, C, TC, H, HT)
+        ctx.save_for_backward(x, h0, c0, kernel, recurrent_kernel, G, C, TC, H)
         return H, H[-1].clone(), C[-1].clone()
 
     @staticmethod
@@ -158,7 +151,7 @@ class LSTMSequence(torch.autograd.Function):
         if ctx.consumed:
             raise _consumed_error()
         ctx.consumed = True
-        x, h0, c0, kernel, recurrent_kernel, G, C, TC, H, HT = ctx.saved_tensors
+        x, h0, c0, kernel, recurrent_kernel, G, C, TC, H = ctx.saved_tensors
         gate = ctx.gate
         T, B, F = x.shape
         U = recurrent_kernel.shape[0]
@@ -215,15 +208,13 @@ class LSTMSequence(torch.autograd.Function):
             d_c0 = dc
         if needs[3]:
             d_kernel = _gemm.matmul(x.reshape(T * B, F).t(), dZ)
-        if needs[4] and HT is not None:
-            d_rec = _gemm.matmul(HT, dZ)
-        elif needs[4]:
+        if needs[4]:
             d_rec = _gemm.matmul(h0.t(), G[0])
             if T > 1:
                 _gemm.addmm_(d_rec, H[:-1].reshape((T - 1) * B, U).t(), G[1:].reshape((T - 1) * B, 4 * U))
         if ctx.has_bias and needs[5]:
             d_bias = dZ.sum(0)
-        return d_x, d_h0, d_c0, d_kernel, d_rec, d_bias, None, None
+        return d_x, d_h0, d_c0, d_kernel, d_rec, d_bias, None
 
 
 class GRUSequence(torch.autograd.Function):
@@ -341,8 +332,7 @@ def lstm_sequence(x, h0, c0, kernel, recurrent_kernel, bias, gate="hard_sigmoid_
         raise ValueError(f"lstm_sequence: gate must be one of {GATES}, got {gate!r}")
     if not x.is_contiguous():
         x = x.contiguous()
-    # under no_grad (inference) the forward keeps no store for a backward that will not come
-    return LSTMSequence.apply(x, h0, c0, kernel, recurrent_kernel, bias, gate, torch.is_grad_enabled())
+    return LSTMSequence.apply(x, h0, c0, kernel, recurrent_kernel, bias, gate)
 
 
 def gru_sequence(x, h0, kernel, recurrent_kernel, bias, gate="hard_sigmoid_keras2"):
