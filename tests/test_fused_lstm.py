@@ -113,6 +113,8 @@ def test_the_cell_adds_a_bias_row_by_row_as_the_pre_activations_would(fused_swit
         assert torch.equal(a, b)
     with pytest.raises(RuntimeError, match=r"bias must be float32 \(4U,\) or \(B, 4U\)"):
         ops.cell_forward(z, c, extra[:2], *(torch.empty(B, U) for _ in range(3)), 3 * U, 2 * U, 0)
+    with pytest.raises(RuntimeError, match=r"bias must be float32 \(4U,\) or \(B, 4U\)"):
+        ops.cell_forward(z, c, torch.zeros(8 * U), *(torch.empty(B, U) for _ in range(3)), 3 * U, 2 * U, 0)
 
 
 @needs_build

@@ -69,7 +69,7 @@ void cell_forward(torch::Tensor g, torch::Tensor c, c10::optional<torch::Tensor>
   check(g, "gates"); check(c, "c"); check(h, "h"); check(cn, "c_new"); check(tc, "tanh(c_new)");
   const int64_t B = g.size(0), U = c.size(1);
   torch::Tensor bt = bias.has_value() && bias->defined() ? bias->contiguous() : torch::Tensor();
-  TORCH_CHECK(!bt.defined() || (bt.scalar_type() == torch::kFloat && bt.numel() % (4 * U) == 0 &&
+  TORCH_CHECK(!bt.defined() || (bt.scalar_type() == torch::kFloat && bt.size(-1) == 4 * U &&
                                 (bt.dim() == 1 || (bt.dim() == 2 && bt.size(0) == B))),
               "motionzoo fused LSTM step: bias must be float32 (4U,) or (B, 4U)");
   const float* bp = bt.defined() ? bt.data_ptr<float>() : nullptr;
