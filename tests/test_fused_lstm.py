@@ -118,6 +118,27 @@ def test_the_cell_adds_a_bias_row_by_row_as_the_pre_activations_would(fused_swit
 
 
 @needs_build
+@pytest.mark.parametrize("rows, cols", [(1, 1), (3, 5), (16, 16), (17, 33), (64, 1024), (3840, 66), (0, 7)])
+def test_the_fused_transpose_is_torchs_copy_bit_for_bit_with_rows_of_ones_below(fused_switch, rows, cols):
+    """Tiles of 16 and blocks of 64 with every kind of edge, a source with a row stride larger than
+    its width (a column slice), and the ``ones`` rows of the weight-and-bias product."""
+    fused_switch(True)
+    ops = _fused.lstm_pointwise()
+    g = torch.Generator().manual_seed(4)
+    wide = torch.randn(rows, cols + 9, generator=g)
+    for src in (wide[:, :cols].contiguous(), wide[:, 4:4 + cols]):
+        out = ops.transpose(src)
+        assert out.is_contiguous() and torch.equal(out, src.t().contiguous())
+        both = ops.transpose(src, 2)
+        assert both.shape == (cols + 2, rows) and torch.equal(both[:cols], out)
+        assert torch.equal(both[cols:], torch.ones(2, rows))
+    with pytest.raises(RuntimeError, match="ones must be >= 0"):
+        ops.transpose(wide, -1)
+    with pytest.raises(RuntimeError, match="2-D float32 CPU tensor with unit stride"):
+        ops.transpose(wide.t())
+
+
+@needs_build
 def test_float64_and_a_switched_off_op_run_the_unfused_ops(fused_switch):
     fused_switch(True)
     x = torch.zeros(2, 8, dtype=torch.float64)

@@ -377,6 +377,38 @@ def test_every_matmul_path_gives_the_product_to_float32_rounding_in_every_layout
     assert _gemm.choose_matmul(37, 300, 21, layout) == path
 
 
+@pytest.mark.parametrize("fused", [True, False])
+def test_contiguous_copies_transposed_views_exactly_and_leaves_others_to_torch(fused, monkeypatch):
+    from motionzoo.models.layers import _fused
+
+    if not fused:
+        monkeypatch.setattr(_fused, "lstm_pointwise", lambda: None)
+    a = torch.randn(70, 45)
+    assert _gemm.contiguous(a) is a
+    for view in (a.t(), a[:, 3:40].t(), a.double().t(), a.view(70, 5, 9).transpose(1, 2)):
+        out = _gemm.contiguous(view)
+        assert out.is_contiguous() and out.dtype == view.dtype and torch.equal(out, view)
+    w = torch.randn(5, 8, requires_grad=True)   # recorded by autograd: torch's differentiable copy
+    _gemm.contiguous(w.t()).sum().backward()
+    assert torch.equal(w.grad, torch.ones(5, 8))
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_the_weight_gradient_carries_the_bias_gradient_to_float32_rounding(fused, monkeypatch):
+    from motionzoo.models.layers import _fused
+
+    if not fused:
+        monkeypatch.setattr(_fused, "lstm_pointwise", lambda: None)
+    g = torch.Generator().manual_seed(2)
+    x, dz = torch.randn(301, 37, generator=g), torch.randn(301, 52, generator=g)
+    dw, db = _gemm.weight_gradient(x, dz, bias=True)
+    assert dw.shape == (37, 52) and db.shape == (52,)
+    assert _rel_err(dw, x.double().t() @ dz.double()) < TOL
+    assert _rel_err(db, dz.double().sum(0)) < TOL
+    dw_alone, none = _gemm.weight_gradient(x, dz)
+    assert none is None and _rel_err(dw_alone, dw) < TOL
+
+
 def test_a_matmul_choice_is_timed_once_per_shape_and_layout_and_cached(gemm_env, monkeypatch):
     calls = []
 

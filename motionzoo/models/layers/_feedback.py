@@ -94,13 +94,17 @@ class _WeightGrads(torch.autograd.Function):
             return None, None, None, None
         T, B, W = s.xh[:s.steps].shape
         dZ = s.finished_dz().reshape(T * B, -1)
-        d_kernel = d_rec = None
+        d_kernel = d_rec = d_bias = None
+        want_bias = ctx.has_bias and needs[2]
         if needs[0] or needs[1]:
-            # (F + U, 4U): [dW; dU], its columns back in Keras's gate order
-            d_w = _swap_last_gates(_gemm.matmul(s.xh[:s.steps].reshape(T * B, W).t(), dZ))
+            # (F + U, 4U): [dW; dU] (and the bias's sums in the same product where it can), its
+            # columns back in Keras's gate order
+            d_w, d_bias = _gemm.weight_gradient(s.xh[:s.steps].reshape(T * B, W), dZ, want_bias)
+            d_w = _swap_last_gates(d_w)
             d_kernel = d_w[:ctx.F] if needs[0] else None
             d_rec = d_w[ctx.F:] if needs[1] else None
-        d_bias = _swap_last_gates(dZ.sum(0)) if ctx.has_bias and needs[2] else None
+        if want_bias:
+            d_bias = _swap_last_gates(dZ.sum(0) if d_bias is None else d_bias)
         s.xh = s.dz = None
         return d_kernel, d_rec, d_bias, None
 
@@ -461,7 +465,12 @@ class _Sequence(torch.autograd.Function):
                 carry = torch.where(real[t], torch.zeros_like(d_x), d_x)
                 if d_frames is not None:
                     d_frames[:, t] = torch.where(real[t], d_x, torch.zeros_like(d_x))
-        d_kernel = _gemm.matmul(ctx.top.reshape(T * B, -1).t(), total.reshape(T * B, P)) if needs[3] else None
-        d_bias = total.sum((0, 1)) if ctx.has_bias and needs[4] else None
+        d_kernel = d_bias = None
+        want_bias = ctx.has_bias and needs[4]
+        if needs[3]:
+            d_kernel, d_bias = _gemm.weight_gradient(ctx.top.reshape(T * B, -1), total.reshape(T * B, P),
+                                                     want_bias)
+        if want_bias and d_bias is None:
+            d_bias = total.sum((0, 1))
         ctx.kept = ctx.top = None
         return (None, d_frames, None, d_kernel, d_bias, None, None, d_condition, *tokens)

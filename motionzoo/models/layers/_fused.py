@@ -16,7 +16,10 @@ time). The formulas are the unfused path's; results agree to float32 rounding
 - ``tanh``: its tanh, for tests;
 - ``feedback_backward``: the feedback step's backward (dz and the previous cell's gradient);
 - ``sequence_backward_cell``: one step of the sequence kernel's backward from its saved gates
-  (the factors and the step's gradients in one pass, while the step's gates are in cache).
+  (the factors and the step's gradients in one pass, while the step's gates are in cache);
+- ``transpose``: a row-major copy of a matrix's transpose, optionally with rows of ones below
+  (:func:`._gemm.contiguous`, :func:`._gemm.weight_gradient`): 2-4x torch's copy of a transposed
+  view, which the oneDNN products needed for every weight gradient and recurrent weight.
 
 The op is compiled with ``torch.utils.cpp_extension`` (a C++ compiler and ninja are needed) for
 the ISA torch runs here (``torch.backends.cpu.get_cpu_capability()``: AVX2 or AVX-512; on other

@@ -172,6 +172,54 @@ void sequence_backward_cell(torch::Tensor g, torch::Tensor cp, torch::Tensor tc,
   });
 }
 
+namespace {
+
+// dst (n, m) = src (m, n)^T for one tile of at most 16 x 16, in registers where the ISA has a kernel
+inline void transpose_tile(const float* src, int64_t ls, float* dst, int64_t ld, int m, int n) {
+#if defined(CPU_CAPABILITY_AVX512)
+  at::vec::transpose_mxn<float>(src, ls, dst, ld, m, n);   // masked loads and stores at the edges
+#else
+  if (m == 16 && n == 16) {
+    at::vec::transpose_mxn<float, 16, 16>(src, ls, dst, ld);
+    return;
+  }
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) dst[j * ld + i] = src[i * ls + j];
+#endif
+}
+
+}  // namespace
+
+// src (R, C) with unit stride along its last axis -> a new contiguous (C + ones, R): src^T, then
+// `ones` rows of ones (X^T with a row of ones times dZ gives the weight and the bias gradient in
+// one product, without a pass over dZ for the bias's column sums). torch's
+// copy of a transposed view runs 5-12x slower than a plain copy at the kernels' shapes (1 ms for
+// a 512 x 2048 weight, 1.5 ms for a 3840 x 256 sequence), and the oneDNN paths need row-major
+// operands: the recurrent weights once per sequence, X^T and H^T in every weight gradient.
+torch::Tensor transpose(torch::Tensor src, int64_t ones) {
+  check(src, "src");
+  TORCH_CHECK(ones >= 0, "motionzoo transpose: ones must be >= 0, got ", ones);
+  const int64_t R = src.size(0), C = src.size(1), ls = src.stride(0);
+  auto out = torch::empty({C + ones, R}, src.options());
+  if (ones) out.narrow(0, C, ones).fill_(1.0f);
+  const float* S = src.data_ptr<float>();
+  float* D = out.data_ptr<float>();
+  // tasks of 64 x 64 blocks (16 KB in and out: in L1), ordered along the output's rows
+  constexpr int64_t TILE = 16, BLOCK = 64;
+  const int64_t rb = (R + BLOCK - 1) / BLOCK, cb = (C + BLOCK - 1) / BLOCK;
+  at::parallel_for(0, rb * cb, 1, [&](int64_t k0, int64_t k1) {
+    for (int64_t k = k0; k < k1; ++k) {
+      const int64_t c0 = (k / rb) * BLOCK, r0 = (k % rb) * BLOCK;
+      const int64_t c1 = std::min(C, c0 + BLOCK), r1 = std::min(R, r0 + BLOCK);
+      for (int64_t c = c0; c < c1; c += TILE)
+        for (int64_t r = r0; r < r1; r += TILE)
+          transpose_tile(S + r * ls + c, ls, D + c * R + r, R, static_cast<int>(std::min(TILE, r1 - r)),
+                         static_cast<int>(std::min(TILE, c1 - c)));
+    }
+  });
+  return out;
+}
+
 // tanh of a float32 tensor as the fused ops compute it (for tests of its accuracy)
 torch::Tensor tanh_op(torch::Tensor x) {
   x = x.contiguous();
@@ -188,6 +236,7 @@ torch::Tensor tanh_op(torch::Tensor x) {
 
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("tanh", &tanh_op);
+  m.def("transpose", &transpose, pybind11::arg("src"), pybind11::arg("ones") = 0);
   m.def("cell_forward", &cell_forward);
   m.def("feedback_backward", &feedback_backward);
   m.def("sequence_backward_cell", &sequence_backward_cell);

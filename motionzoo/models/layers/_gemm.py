@@ -62,7 +62,9 @@ GEMM_ENV, SEQUENCE_ENV = "MOTIONZOO_GEMM", "MOTIONZOO_LSTM"
 #: kept choosing without it: oneDNN, 1.3x mm at generation's 32 x 2000 x 4000, was never timed)
 #: 3: the kernels' sequence-level products got their own choice (:func:`matmul`), so the
 #: kernel-or-torch choices timed against the old kernel are timed again
-CACHE_VERSION = 3
+#: 4: oneDNN's products take transposed operands through the fused transpose (a faster copy),
+#: so the choices timed with torch's copy are timed again
+CACHE_VERSION = 4
 #: the ISA flags of /proc/cpuinfo that decide which GEMM is fastest (part of the cache key)
 ISA_FLAGS = ("avx", "avx2", "fma", "avx512f", "avx512bw", "avx512vl", "avx512_vnni",
              "avx512_bf16", "avx512_fp16", "amx_tile", "amx_bf16", "amx_int8", "asimd", "sve")
@@ -118,6 +120,28 @@ def has_bf16_isa() -> bool:
 
 
 # ------------------------------------------------------------------------ the paths
+def contiguous(t: torch.Tensor) -> torch.Tensor:
+    """``t`` in row-major order: itself when it is; a transposed view of a float32 CPU matrix
+    through the fused op's blocked transpose (2-4x torch's copy of a transposed view at the
+    kernels' shapes), anything else (a tensor autograd records, too) through ``t.contiguous()``.
+
+    Example:
+        >>> a = torch.arange(6.0).view(2, 3)
+        >>> torch.equal(contiguous(a.t()), a.t().contiguous())
+        True
+    """
+    if t.is_contiguous():
+        return t
+    if (t.dim() == 2 and t.stride(0) == 1 and t.dtype == torch.float32 and t.device.type == "cpu"
+            and not (t.requires_grad and torch.is_grad_enabled())):   # the op has no backward
+        from motionzoo.models.layers import _fused
+
+        ops = _fused.lstm_pointwise()
+        if ops is not None:
+            return ops.transpose(t.t())
+    return t.contiguous()
+
+
 def _probe(fn) -> bool:
     try:
         return bool(fn())
@@ -183,9 +207,9 @@ class StepGemm:
         w = w.float() if self.cast else w
         self.w = self.wt = self.packed = None
         if self.path in ("mm", "bf16"):
-            self.w = w if w.is_contiguous() else w.contiguous()  # strided views are ~1.5x slower
+            self.w = contiguous(w)  # strided views are ~1.5x slower
         else:
-            self.wt = w.t().contiguous()  # (N, K): a linear layer's weight
+            self.wt = contiguous(w.t())  # (N, K): a linear layer's weight
         if self.path == "packed" and self.batch > 0:
             self.packed = torch.ops.mkl._mkl_reorder_linear_weight(self.wt, self.batch)
         elif self.path == "onednn" and self.batch > 0:
@@ -417,7 +441,8 @@ def _layout(t: torch.Tensor) -> str:
 
 def _matmul_on(path: str, a: torch.Tensor, b: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
     if path == "onednn":   # a @ b as an inner product on b.t(), a (N, K) weight view: no copy
-        return torch.ops.mkldnn._linear_pointwise(a, b.t(), bias, "none", [], "")
+        # the op copies a strided input row-major; a transposed one (X^T, H^T) is copied faster here
+        return torch.ops.mkldnn._linear_pointwise(contiguous(a), b.t(), bias, "none", [], "")
     return torch.mm(a, b) if bias is None else torch.addmm(bias, a, b)
 
 
@@ -517,6 +542,36 @@ def matmul_rates(M: int = 2048, K: int = 2048, N: int = 2048, reps: int = 7) -> 
                     _matmul_on(path, a, b, None)
                 best[path] = min(best[path], (time.perf_counter() - t0) / inner)
     return {path: 2 * M * K * N / t / 1e9 for path, t in best.items()}
+
+
+def weight_gradient(x: torch.Tensor, dz: torch.Tensor, bias: bool = False
+                    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """``x^T dz`` and, when ``bias``, the column sums of ``dz``: a layer's weight and bias gradient.
+
+    Where the fused transpose is there (float32 CPU), ``x^T`` is formed with a row of ones below
+    it, so that one product gives both: the bias's sums cost a row of the product instead of a
+    pass over ``dz`` (the same sums in another order: float32 rounding apart).
+
+    Args:
+        x: (M, F) inputs of the layer, row-major.
+        dz: (M, N) gradients of its outputs.
+        bias: also return the (N,) bias gradient (else None).
+
+    Example:
+        >>> x, dz = torch.ones(5, 2), torch.ones(5, 3)
+        >>> dw, db = weight_gradient(x, dz, bias=True)
+        >>> dw.tolist(), db.tolist()
+        ([[5.0, 5.0, 5.0], [5.0, 5.0, 5.0]], [5.0, 5.0, 5.0])
+    """
+    F = x.shape[1]
+    if bias and x.is_contiguous() and x.dtype == torch.float32 and x.device.type == "cpu":
+        from motionzoo.models.layers import _fused
+
+        ops = _fused.lstm_pointwise()
+        if ops is not None:
+            both = matmul(ops.transpose(x, 1), dz)   # (F + 1, N): [x^T dz; 1^T dz]
+            return both[:F], both[F]
+    return matmul(x.t(), dz), (dz.sum(0) if bias else None)
 
 
 def addmm_(out: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

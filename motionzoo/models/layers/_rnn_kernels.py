@@ -206,13 +206,13 @@ class LSTMSequence(torch.autograd.Function):
             d_h0 = dh
         if needs[2]:
             d_c0 = dc
-        if needs[3]:
-            d_kernel = _gemm.matmul(x.reshape(T * B, F).t(), dZ)
+        if needs[3]:   # the bias's gradient in the same product where it can
+            d_kernel, d_bias = _gemm.weight_gradient(x.reshape(T * B, F), dZ, ctx.has_bias and needs[5])
         if needs[4]:
             d_rec = _gemm.matmul(h0.t(), G[0])
             if T > 1:
                 _gemm.addmm_(d_rec, H[:-1].reshape((T - 1) * B, U).t(), G[1:].reshape((T - 1) * B, 4 * U))
-        if ctx.has_bias and needs[5]:
+        if ctx.has_bias and needs[5] and d_bias is None:
             d_bias = dZ.sum(0)
         return d_x, d_h0, d_c0, d_kernel, d_rec, d_bias, None
 
