@@ -1,0 +1,151 @@
+"""What the fused transpose and the bias gradient in the weight product do, against torch's copies.
+
+oneDNN's inner product wants row-major inputs; the kernels give it transposed views (the
+recurrent weight once per sequence, ``X^T`` / ``H^T`` in every weight gradient).
+``_gemm.contiguous`` copies them with the fused extension's blocked transpose, and
+``_gemm.weight_gradient`` writes a row of ones below ``X^T`` so that the product also gives the
+bias gradient. Two parts, both against the former code in the same process:
+
+1. the copy alone at the kernels' shapes: the fused transpose against ``t().contiguous()``
+   (best of 5 warm timings each, with a plain ``clone`` for the memory-speed floor);
+2. whole training steps with the new operands and with the former ones (torch's copy and
+   ``dZ.sum(0)``), interleaved round by round: ``lstm3_long_small`` teacher-forced and
+   auto-conditioned 5/10 (64 x 60 frames, 3 x 256), and the zoo sequence kernel's 2 x 512
+   stack (T = 200, B = 32, sigmoid gates); the ratio former / new is the median of the rounds'.
+
+Run:
+    python benchmarks/transposed_operands.py [--rounds 21] [--workloads tf ac stack]
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+import motionzoo  # noqa: F401  (torch backend, CPU memory settings)
+
+# isort: split
+import torch
+
+from motionzoo.models.layers import _fused, _gemm
+from motionzoo.models.layers import _rnn_kernels as K
+
+#: (rows, cols) of a source whose transpose the kernels copy: weights (U, 4U) of 256, 512 and
+#: 1000 units, X / H of lstm3_long_small's 60 x 64 rows, the 2 x 512 stack's 200 x 32
+SHAPES = [(256, 1024), (512, 2048), (1000, 4000), (3840, 66), (3840, 256), (6400, 512)]
+NEW = (_gemm.contiguous, _gemm.weight_gradient)
+
+
+def _former_weight_gradient(x, dz, bias=False):
+    return _gemm.matmul(x.t(), dz), (dz.sum(0) if bias else None)
+
+
+FORMER = (lambda t: t.contiguous(), _former_weight_gradient)
+
+
+def _use(pair) -> None:
+    _gemm.contiguous, _gemm.weight_gradient = pair
+
+
+def _best(fn, reps: int = 20) -> float:
+    fn()
+    best = float("inf")
+    for _ in range(5):
+        t = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        best = min(best, (time.perf_counter() - t) / reps)
+    return best
+
+
+def copies(ops) -> None:
+    print("| source (rows x cols) | torch t().contiguous() | fused transpose | x torch | clone |")
+    print("|---|---:|---:|---:|---:|")
+    for rows, cols in SHAPES:
+        a = torch.randn(rows, cols)
+        assert torch.equal(ops.transpose(a), a.t().contiguous())
+        old, new, clone = (_best(lambda: a.t().contiguous()), _best(lambda: ops.transpose(a)),
+                           _best(lambda: a.clone()))
+        print(f"| {rows} x {cols} | {old * 1e3:.3f} ms | {new * 1e3:.3f} ms | {old / new:.1f} | "
+              f"{clone * 1e3:.3f} ms |")
+
+
+def _recipe_step(scheme: str):
+    import keras
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(64, 60, 66)).astype("float32")
+    y = rng.normal(size=x.shape).astype("float32")
+    keras.utils.set_random_seed(0)
+    over = ({"scheme": "teacher_forcing"} if scheme == "tf" else
+            {"scheme": "auto_conditioning", "ground_truth_frames": 5, "condition_frames": 10})
+    model = motionzoo.build("lstm3_long_small", input_dim=66, units=256, window=60, bone_loss=0.0, **over)
+    return lambda: model.train_on_batch(x, y)
+
+
+def _stack_step():
+    T, B, U = 200, 32, 512
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(T, B, U, generator=g)
+    params = [[torch.randn(U, 4 * U, generator=g).mul_(0.05).requires_grad_(),
+               torch.randn(U, 4 * U, generator=g).mul_(0.05).requires_grad_(),
+               torch.zeros(4 * U, requires_grad=True)] for _ in range(2)]
+    h0 = torch.zeros(B, U)
+
+    def step():
+        h = x
+        for p in params:
+            h, _, _ = K.lstm_sequence(h, h0, h0, *p, gate="sigmoid")
+        h.square().mean().backward()
+    return step
+
+
+WORKLOADS = {"tf": ("lstm3_long_small, teacher forcing", lambda: _recipe_step("tf")),
+             "ac": ("lstm3_long_small, auto-conditioning 5/10", lambda: _recipe_step("ac")),
+             "stack": ("zoo sequence kernel, 2 x 512, T 200, B 32", _stack_step)}
+
+
+def steps(names: list[str], rounds: int) -> None:
+    print("\n| workload | former operands | new | former / new (median of rounds, IQR) |")
+    print("|---|---:|---:|---:|")
+    for name in names:
+        label, make = WORKLOADS[name]
+        step = make()
+        for pair in (NEW, FORMER, NEW):   # warm-up, GEMM choices timed
+            _use(pair)
+            step()
+        times = {"new": [], "former": []}
+        for r in range(rounds):
+            order = (("new", NEW), ("former", FORMER)) if r % 2 else (("former", FORMER), ("new", NEW))
+            for key, pair in order:
+                _use(pair)
+                t = time.perf_counter()
+                step()
+                times[key].append(time.perf_counter() - t)
+        _use(NEW)
+        ratios = [f / n for f, n in zip(times["former"], times["new"])]
+        q1, q3 = np.percentile(ratios, [25, 75])
+        print(f"| {label} | {statistics.median(times['former']) * 1e3:.1f} ms | "
+              f"{statistics.median(times['new']) * 1e3:.1f} ms | **{statistics.median(ratios):.3f}x** "
+              f"({q1:.3f}-{q3:.3f}) |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rounds", type=int, default=21)
+    ap.add_argument("--workloads", nargs="+", choices=list(WORKLOADS), default=list(WORKLOADS))
+    args = ap.parse_args()
+    ops = _fused.lstm_pointwise()
+    if ops is None:
+        raise SystemExit("the fused extension cannot be built here: nothing to compare")
+    print(f"ISA {torch.backends.cpu.get_cpu_capability()}, {torch.get_num_threads()} threads, torch "
+          f"{torch.__version__}; matmul peak (2048^3, best path, same run) "
+          f"{max(_gemm.matmul_rates(2048, 2048, 2048, reps=3).values()):.0f} GFLOP/s\n")
+    copies(ops)
+    steps(args.workloads, args.rounds)
+
+
+if __name__ == "__main__":
+    main()
