@@ -84,6 +84,32 @@ def test_every_float32_gemm_path_gives_the_reference_lstm_to_float32_rounding(pa
 
 
 @pytest.mark.parametrize("path", FLOAT32_PATHS)
+@pytest.mark.parametrize("gate", K.GATES)
+def test_the_c_plus_plus_step_loops_give_the_python_loops_bits_on_every_path(path, gate, monkeypatch):
+    """The fused extension's sequence loops run each path's own ops: bit for bit what the Python
+    loops give, values and every gradient (with and without a gradient of H)."""
+    from motionzoo.models.layers import _fused
+
+    if not _gemm.available()[path]:
+        pytest.skip(f"{path} is not in this torch build")
+    if _fused.lstm_pointwise() is None:
+        pytest.skip("the fused extension cannot be built here")
+    monkeypatch.setenv(_gemm.GEMM_ENV, path)
+    args = _inputs(seed=3)
+    assert _gemm.StepGemm(args[4].detach(), B, op="add").native() is not None
+    runs = []
+    for native in (True, False):
+        if not native:
+            monkeypatch.setattr(_gemm.StepGemm, "native", lambda self: None)
+        full = _lstm_value_and_grads(lambda *a: K.lstm_sequence(*a, gate), args)
+        H, h, c = K.lstm_sequence(*args, gate)
+        last = torch.autograd.grad(h.sum() + 0.5 * c.sum(), args)   # no gradient reaches H
+        runs.append([*full, *last])
+    for ours, python in zip(*runs):
+        assert torch.equal(ours, python)
+
+
+@pytest.mark.parametrize("path", FLOAT32_PATHS)
 def test_every_float32_gemm_path_gives_the_reference_gru(path, monkeypatch):
     if not _gemm.available()[path]:
         pytest.skip(f"{path} is not in this torch build")

@@ -17,6 +17,10 @@ time). The formulas are the unfused path's; results agree to float32 rounding
 - ``feedback_backward``: the feedback step's backward (dz and the previous cell's gradient);
 - ``sequence_backward_cell``: one step of the sequence kernel's backward from its saved gates
   (the factors and the step's gradients in one pass, while the step's gates are in cache);
+- ``sequence_forward`` / ``sequence_backward``: the sequence kernel's loops over all steps, each
+  step's GEMM on :class:`._gemm.StepGemm`'s path (:meth:`._gemm.StepGemm.native`) and the cell
+  ops above, from C++ (the Python loops cost about 12 us a step; the results are theirs, bit for
+  bit);
 - ``transpose``: a row-major copy of a matrix's transpose, optionally with rows of ones below
   (:func:`._gemm.contiguous`, :func:`._gemm.weight_gradient`): 2-4x torch's copy of a transposed
   view, which the oneDNN products needed for every weight gradient and recurrent weight.

@@ -7,6 +7,7 @@
 // float32, CPU, unit stride along the last axis; the Python side checks and falls back.
 #include <torch/extension.h>
 #include <ATen/Parallel.h>
+#include <ATen/core/dispatch/Dispatcher.h>
 #include <ATen/cpu/vec/vec.h>
 
 #include <algorithm>
@@ -174,6 +175,74 @@ void sequence_backward_cell(torch::Tensor g, torch::Tensor cp, torch::Tensor tc,
 
 namespace {
 
+// _gemm.StepGemm's paths (its `native()` gives the kind and its prepared weights)
+enum GemmKind : int64_t { GEMM_MM = 0, GEMM_LINEAR = 1, GEMM_ONEDNN = 2, GEMM_PACKED = 3 };
+
+// x (B, K) @ w as StepGemm._product computes it (the same ops, so the same bits): w (K, N) for mm,
+// wt (N, K) for linear, the prepacked weight for oneDNN, MKL's packed one and wt for packed
+at::Tensor step_product(int64_t kind, const at::Tensor& x, const at::Tensor& w,
+                        const c10::optional<at::Tensor>& wt, int64_t batch) {
+  if (kind == GEMM_MM) return at::mm(x, w);
+  if (kind == GEMM_LINEAR) return at::linear(x, *wt);
+  const at::Tensor xc = x.contiguous();
+  if (kind == GEMM_ONEDNN) {
+    static auto op = c10::Dispatcher::singleton().findSchemaOrThrow("mkldnn::_linear_pointwise", "")
+        .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const c10::optional<at::Tensor>&,
+                          c10::string_view, c10::List<c10::optional<at::Scalar>>,
+                          c10::optional<c10::string_view>)>();
+    return op.call(xc, w, c10::nullopt, "none", c10::List<c10::optional<at::Scalar>>(), c10::string_view(""));
+  }
+  TORCH_CHECK(kind == GEMM_PACKED && wt.has_value(), "motionzoo sequence loop: unknown GEMM kind ", kind);
+  static auto op = c10::Dispatcher::singleton().findSchemaOrThrow("mkl::_mkl_linear", "")
+      .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&,
+                        const c10::optional<at::Tensor>&, int64_t)>();
+  return op.call(xc, w, *wt, c10::nullopt, batch);
+}
+
+}  // namespace
+
+// The sequence kernel's forward loop over all T steps (Keras gate blocks i, f, c, o): per step
+// the GEMM of StepGemm's path (added in place for mm / linear, else added in the cell's pass)
+// and cell_forward, as the Python loop runs them, without Python between the steps (about 12 us
+// a step). G (T, B, 4U) holds the input projections and becomes the activated gates; H, C, TC
+// (T, B, U) are written.
+void sequence_forward(torch::Tensor G, torch::Tensor h0, torch::Tensor c0, torch::Tensor H, torch::Tensor C,
+                      torch::Tensor TC, int64_t kind, torch::Tensor w, c10::optional<torch::Tensor> wt,
+                      int64_t batch, int64_t gate) {
+  const int64_t T = G.size(0), U = C.size(2);
+  at::Tensor h = h0, c = c0.contiguous();
+  for (int64_t t = 0; t < T; ++t) {
+    at::Tensor g = G.select(0, t), ht = H.select(0, t), ct = C.select(0, t);
+    c10::optional<at::Tensor> product;
+    if (kind == GEMM_MM) g.addmm_(h, w);
+    else if (kind == GEMM_LINEAR) g.addmm_(h, wt->t());
+    else product = step_product(kind, h, w, wt, batch);
+    cell_forward(g, c, product, ht, ct, TC.select(0, t), 3 * U, 2 * U, gate);
+    h = ht;
+    c = ct;
+  }
+}
+
+// The sequence kernel's backward loop: per step, from T - 1 down, sequence_backward_cell and the
+// product dh_{t-1} = dz_t U^T on StepGemm's path. dh (the last step's, contiguous) and dc are
+// the incoming gradients (dc is updated in place); returns dh of the initial state.
+torch::Tensor sequence_backward(torch::Tensor G, torch::Tensor C, torch::Tensor TC, torch::Tensor c0,
+                                torch::Tensor dh, c10::optional<torch::Tensor> dH, torch::Tensor dc,
+                                int64_t kind, torch::Tensor w, c10::optional<torch::Tensor> wt,
+                                int64_t batch, int64_t gate) {
+  const int64_t T = G.size(0);
+  for (int64_t t = T - 1; t >= 0; --t) {
+    at::Tensor g = G.select(0, t);
+    c10::optional<at::Tensor> dH_t;
+    if (dH.has_value() && dH->defined()) dH_t = dH->select(0, t);
+    sequence_backward_cell(g, t > 0 ? C.select(0, t - 1) : c0, TC.select(0, t), dh, dH_t, dc, gate);
+    dh = step_product(kind, g, w, wt, batch);
+  }
+  return dh;
+}
+
+namespace {
+
 // dst (n, m) = src (m, n)^T for one tile of at most 16 x 16, in registers where the ISA has a kernel
 inline void transpose_tile(const float* src, int64_t ls, float* dst, int64_t ld, int m, int n) {
 #if defined(CPU_CAPABILITY_AVX512)
@@ -240,4 +309,6 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("cell_forward", &cell_forward);
   m.def("feedback_backward", &feedback_backward);
   m.def("sequence_backward_cell", &sequence_backward_cell);
+  m.def("sequence_forward", &sequence_forward);
+  m.def("sequence_backward", &sequence_backward);
 }

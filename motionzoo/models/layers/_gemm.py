@@ -233,6 +233,23 @@ class StepGemm:
         y = self._product(x, bias)
         return y.to(self.dtype) if self.cast else y
 
+    #: the fused extension's codes of the paths (``_fused_lstm.cpp``'s ``GemmKind``)
+    NATIVE_KINDS = {"mm": 0, "linear": 1, "onednn": 2, "packed": 3}
+
+    def native(self) -> tuple | None:
+        """``(kind, w, wt, batch)`` for the fused extension's sequence loops, which run this
+        path's ops from C++ (the same ops, so the same results); None where they cannot (a cast,
+        bfloat16, or no prepared weight)."""
+        if self.cast or self.dtype != torch.float32 or self.path not in self.NATIVE_KINDS:
+            return None
+        if self.path == "mm":
+            return 0, self.w, None, self.batch
+        if self.path == "linear":
+            return 1, self.wt, self.wt, self.batch
+        if self.packed is None:
+            return None
+        return self.NATIVE_KINDS[self.path], self.packed, self.wt, self.batch
+
     @property
     def adds_in_place(self) -> bool:
         """Whether :meth:`add_to` accumulates inside the product (``addmm_``); the other paths

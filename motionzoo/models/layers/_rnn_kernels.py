@@ -9,7 +9,7 @@ the paper's models use Keras 2's hard sigmoid. These Functions compute exactly w
 - the input projection ``x @ W + b`` as one (T*B, F) x (F, nU) matmul;
 - a forward loop of one GEMM per step (on the path this machine runs fastest, see ``_gemm``)
   plus in-place elementwise gate math (for hard sigmoid, ``0.2 z + 0.5`` is folded into the
-  weights so a gate is one ``clamp_``);
+  weights so a gate is one ``clamp_``); with the fused op both loops run in C++;
 - a manual backward that walks the steps once (one fused pass over the step's saved gates and
   one matmul a step; without the fused op, every gradient factor that does not depend on the
   incoming gradient is formed for all steps at once first) to get the pre-activation gradients
@@ -115,7 +115,10 @@ class LSTMSequence(torch.autograd.Function):
             c = c0.contiguous()
             code = _fused.GATE_CODES["clamp" if hard else "sigmoid"]   # hard: 0.2 z + 0.5 is folded in
         in_place = step_mm.adds_in_place
-        for t in range(T):
+        native = None if ops is None else step_mm.native()
+        if native is not None:   # the same loop in C++: no Python between the steps
+            ops.sequence_forward(G, h0, c, H, C, TC, *native, code)
+        for t in range(T if native is None else 0):
             g = G[t]
             if ops is not None:   # a product that is not added in place is added in the fused op's pass
                 product = None if in_place else step_mm(h)
@@ -166,7 +169,10 @@ class LSTMSequence(torch.autograd.Function):
             dH = None if dH is None else dH.contiguous()
             dh, dc, c0 = dh.contiguous(), dc.contiguous(), c0.contiguous()
             code = _fused.GATE_CODES[gate]
-            for t in range(T - 1, -1, -1):
+            native = step_mm.native()
+            if native is not None:   # the same loop in C++
+                dh = ops.sequence_backward(G, C, TC, c0, dh, dH, dc, *native, code)
+            for t in range(T - 1, -1, -1) if native is None else ():
                 ops.sequence_backward_cell(G[t], C[t - 1] if t > 0 else c0, TC[t], dh,
                                            None if dH is None else dH[t], dc, code)
                 dh = step_mm(G[t])  # dh for step t-1

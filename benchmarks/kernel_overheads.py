@@ -1,20 +1,25 @@
-"""What the fused transpose and the bias gradient in the weight product do, against torch's copies.
+"""What the sequence kernel's latest overhead cuts do, each against the former code in one process.
 
-oneDNN's inner product wants row-major inputs; the kernels give it transposed views (the
-recurrent weight once per sequence, ``X^T`` / ``H^T`` in every weight gradient).
-``_gemm.contiguous`` copies them with the fused extension's blocked transpose, and
-``_gemm.weight_gradient`` writes a row of ones below ``X^T`` so that the product also gives the
-bias gradient. Two parts, both against the former code in the same process:
+Two changes, each timed by switching it off and on between interleaved rounds:
 
-1. the copy alone at the kernels' shapes: the fused transpose against ``t().contiguous()``
-   (best of 5 warm timings each, with a plain ``clone`` for the memory-speed floor);
-2. whole training steps with the new operands and with the former ones (torch's copy and
-   ``dZ.sum(0)``), interleaved round by round: ``lstm3_long_small`` teacher-forced and
-   auto-conditioned 5/10 (64 x 60 frames, 3 x 256), and the zoo sequence kernel's 2 x 512
-   stack (T = 200, B = 32, sigmoid gates); the ratio former / new is the median of the rounds'.
+- **operands**: oneDNN's inner product wants row-major inputs; the kernels give it transposed
+  views (the recurrent weight once per sequence, ``X^T`` / ``H^T`` in every weight gradient).
+  ``_gemm.contiguous`` copies them with the fused extension's blocked transpose, and
+  ``_gemm.weight_gradient`` writes a row of ones below ``X^T`` so that the product also gives
+  the bias gradient. Former: torch's ``t().contiguous()`` and ``dZ.sum(0)``.
+- **loops**: the sequence kernel's per-step loops (forward and backward) run in C++
+  (``sequence_forward`` / ``sequence_backward`` of the fused extension, on ``StepGemm``'s path
+  through ``StepGemm.native``). Former: the same ops called step by step from Python.
+
+Printed: the copies alone at the kernels' shapes (the fused transpose against torch's, best of 5
+warm timings, with a plain ``clone`` for the memory-speed floor); then training steps of
+``lstm3_long_small`` teacher-forced and auto-conditioned 5/10 (64 x 60 frames, 3 x 256; the
+auto-conditioned step runs the feedback unroll, not the sequence loops: a control for "loops")
+and of the zoo sequence kernel's 2 x 512 stack (T = 200, B = 32, sigmoid gates); the ratio
+former / new is the median of the rounds'.
 
 Run:
-    python benchmarks/transposed_operands.py [--rounds 21] [--workloads tf ac stack]
+    python benchmarks/kernel_overheads.py [--rounds 21] [--workloads tf ac stack] [--changes operands loops]
 """
 from __future__ import annotations
 
@@ -35,18 +40,20 @@ from motionzoo.models.layers import _rnn_kernels as K
 #: (rows, cols) of a source whose transpose the kernels copy: weights (U, 4U) of 256, 512 and
 #: 1000 units, X / H of lstm3_long_small's 60 x 64 rows, the 2 x 512 stack's 200 x 32
 SHAPES = [(256, 1024), (512, 2048), (1000, 4000), (3840, 66), (3840, 256), (6400, 512)]
-NEW = (_gemm.contiguous, _gemm.weight_gradient)
-
-
 def _former_weight_gradient(x, dz, bias=False):
     return _gemm.matmul(x.t(), dz), (dz.sum(0) if bias else None)
 
 
-FORMER = (lambda t: t.contiguous(), _former_weight_gradient)
+def _set_operands(new: bool, _kept=(_gemm.contiguous, _gemm.weight_gradient)) -> None:
+    _gemm.contiguous, _gemm.weight_gradient = (
+        _kept if new else (lambda t: t.contiguous(), _former_weight_gradient))
 
 
-def _use(pair) -> None:
-    _gemm.contiguous, _gemm.weight_gradient = pair
+def _set_loops(new: bool, _kept=_gemm.StepGemm.native) -> None:
+    _gemm.StepGemm.native = _kept if new else (lambda self: None)
+
+
+CHANGES = {"operands": ("transposed operands", _set_operands), "loops": ("step loops in C++", _set_loops)}
 
 
 def _best(fn, reps: int = 20) -> float:
@@ -107,35 +114,37 @@ WORKLOADS = {"tf": ("lstm3_long_small, teacher forcing", lambda: _recipe_step("t
              "stack": ("zoo sequence kernel, 2 x 512, T 200, B 32", _stack_step)}
 
 
-def steps(names: list[str], rounds: int) -> None:
-    print("\n| workload | former operands | new | former / new (median of rounds, IQR) |")
-    print("|---|---:|---:|---:|")
+def steps(names: list[str], changes: list[str], rounds: int) -> None:
+    print("\n| workload | change | former | new | former / new (median of rounds, IQR) |")
+    print("|---|---|---:|---:|---:|")
     for name in names:
         label, make = WORKLOADS[name]
         step = make()
-        for pair in (NEW, FORMER, NEW):   # warm-up, GEMM choices timed
-            _use(pair)
-            step()
-        times = {"new": [], "former": []}
-        for r in range(rounds):
-            order = (("new", NEW), ("former", FORMER)) if r % 2 else (("former", FORMER), ("new", NEW))
-            for key, pair in order:
-                _use(pair)
-                t = time.perf_counter()
+        for change in changes:
+            what, use = CHANGES[change]
+            for new in (True, False, True):   # warm-up, GEMM choices timed
+                use(new)
                 step()
-                times[key].append(time.perf_counter() - t)
-        _use(NEW)
-        ratios = [f / n for f, n in zip(times["former"], times["new"])]
-        q1, q3 = np.percentile(ratios, [25, 75])
-        print(f"| {label} | {statistics.median(times['former']) * 1e3:.1f} ms | "
-              f"{statistics.median(times['new']) * 1e3:.1f} ms | **{statistics.median(ratios):.3f}x** "
-              f"({q1:.3f}-{q3:.3f}) |")
+            times = {True: [], False: []}
+            for r in range(rounds):
+                for new in ((True, False) if r % 2 else (False, True)):
+                    use(new)
+                    t = time.perf_counter()
+                    step()
+                    times[new].append(time.perf_counter() - t)
+            use(True)
+            ratios = [f / n for f, n in zip(times[False], times[True])]
+            q1, q3 = np.percentile(ratios, [25, 75])
+            print(f"| {label} | {what} | {statistics.median(times[False]) * 1e3:.1f} ms | "
+                  f"{statistics.median(times[True]) * 1e3:.1f} ms | **{statistics.median(ratios):.3f}x** "
+                  f"({q1:.3f}-{q3:.3f}) |")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--rounds", type=int, default=21)
     ap.add_argument("--workloads", nargs="+", choices=list(WORKLOADS), default=list(WORKLOADS))
+    ap.add_argument("--changes", nargs="+", choices=list(CHANGES), default=list(CHANGES))
     args = ap.parse_args()
     ops = _fused.lstm_pointwise()
     if ops is None:
@@ -144,7 +153,7 @@ def main() -> None:
           f"{torch.__version__}; matmul peak (2048^3, best path, same run) "
           f"{max(_gemm.matmul_rates(2048, 2048, 2048, reps=3).values()):.0f} GFLOP/s\n")
     copies(ops)
-    steps(args.workloads, args.rounds)
+    steps(args.workloads, args.changes, args.rounds)
 
 
 if __name__ == "__main__":
