@@ -10,16 +10,21 @@ Two changes, each timed by switching it off and on between interleaved rounds:
 - **loops**: the sequence kernel's per-step loops (forward and backward) run in C++
   (``sequence_forward`` / ``sequence_backward`` of the fused extension, on ``StepGemm``'s path
   through ``StepGemm.native``). Former: the same ops called step by step from Python.
+- **frames**: the feedback unroll (auto-conditioning, scheduled sampling) runs every layer of a
+  frame in one call of the fused extension (``_feedback._NativeFrames``: forward and backward).
+  Former: the layers' steps one by one from Python.
 
 Printed: the copies alone at the kernels' shapes (the fused transpose against torch's, best of 5
 warm timings, with a plain ``clone`` for the memory-speed floor); then training steps of
 ``lstm3_long_small`` teacher-forced and auto-conditioned 5/10 (64 x 60 frames, 3 x 256; the
-auto-conditioned step runs the feedback unroll, not the sequence loops: a control for "loops")
-and of the zoo sequence kernel's 2 x 512 stack (T = 200, B = 32, sigmoid gates); the ratio
+auto-conditioned step runs the feedback unroll, not the sequence loops, and the teacher-forced
+one the sequence kernel, not the unroll: each a control for the other's change) and of the zoo
+sequence kernel's 2 x 512 stack (T = 200, B = 32, sigmoid gates); the ratio
 former / new is the median of the rounds'.
 
 Run:
-    python benchmarks/kernel_overheads.py [--rounds 21] [--workloads tf ac stack] [--changes operands loops]
+    python benchmarks/kernel_overheads.py [--rounds 21] [--workloads tf ac stack]
+        [--changes operands loops frames]
 """
 from __future__ import annotations
 
@@ -34,7 +39,7 @@ import motionzoo  # noqa: F401  (torch backend, CPU memory settings)
 # isort: split
 import torch
 
-from motionzoo.models.layers import _fused, _gemm
+from motionzoo.models.layers import _feedback, _fused, _gemm
 from motionzoo.models.layers import _rnn_kernels as K
 
 #: (rows, cols) of a source whose transpose the kernels copy: weights (U, 4U) of 256, 512 and
@@ -53,7 +58,12 @@ def _set_loops(new: bool, _kept=_gemm.StepGemm.native) -> None:
     _gemm.StepGemm.native = _kept if new else (lambda self: None)
 
 
-CHANGES = {"operands": ("transposed operands", _set_operands), "loops": ("step loops in C++", _set_loops)}
+def _set_frames(new: bool, _kept=_feedback._NativeFrames.__dict__["of"]) -> None:
+    _feedback._NativeFrames.of = _kept if new else classmethod(lambda cls, layers: None)
+
+
+CHANGES = {"operands": ("transposed operands", _set_operands), "loops": ("step loops in C++", _set_loops),
+           "frames": ("feedback frames in C++", _set_frames)}
 
 
 def _best(fn, reps: int = 20) -> float:

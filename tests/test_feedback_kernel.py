@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import motionzoo
-from motionzoo.models.layers import _fused
+from motionzoo.models.layers import _fused, _gemm
 from motionzoo.models.layers._feedback import FeedbackLSTM, FeedbackStack
 
 
@@ -384,3 +384,50 @@ def test_other_heads_keep_the_frame_by_frame_unroll():
     stack = FeedbackStack([layer.feedback_unroll(10, 2) for layer in plain.recurrent_layers])
     assert plain._whole_unroll_head(stack, plain._feedback_head(), None, plain.get_initial_state(2),
                                     torch.zeros(2, 10, 9))
+
+
+@pytest.mark.parametrize("path", _gemm.GEMM_PATHS[:4])
+@pytest.mark.parametrize("pattern", ["auto-conditioning, residual", "per sequence, labels per frame"])
+def test_the_frames_in_c_plus_plus_give_the_python_steps_bits_on_every_path(path, pattern, monkeypatch):
+    """Every layer of a frame in one call of the fused extension (``_NativeFrames``): the same
+    outputs and gradients, bit for bit, as the layer-by-layer Python steps, on each GEMM path."""
+    from motionzoo.models.layers import _feedback
+
+    if not _gemm.available()[path] or _fused.lstm_pointwise() is None:
+        pytest.skip(f"{path} or the fused extension is not available here")
+    monkeypatch.setenv(_gemm.GEMM_ENV, path)
+    torch.manual_seed(5)
+    F, U, B, T, E = 5, 7, 3, 9, 4
+    labels, residual = "labels" in pattern, "residual" in pattern
+    P = 2 * F if labels else F
+    params = [[torch.randn(F + (E if labels else 0), 4 * U), torch.randn(U, 4 * U), torch.randn(4 * U)]]
+    params += [[torch.randn(U, 4 * U) * 0.5, torch.randn(U, 4 * U) * 0.5, torch.randn(4 * U)]
+               for _ in range(2)]
+    head_w = [torch.randn(U, P) * 0.3, torch.randn(P)]
+    frames = torch.randn(B, T, F)
+    condition = torch.randn(B, T, E) if labels else None
+    if pattern.startswith("auto"):
+        real = [True, True, False, False, True, False, False, False, True]
+    else:
+        gen = torch.Generator().manual_seed(0)
+        real = [True] + [torch.rand(B, 1, generator=gen) < 0.5 for _ in range(T - 1)]
+    results = []
+    for native in (True, False):
+        if not native:
+            monkeypatch.setattr(_feedback._NativeFrames, "of", classmethod(lambda cls, layers: None))
+        ps = [[p.clone().requires_grad_(True) for p in layer] for layer in params]
+        hd = [p.clone().requires_grad_(True) for p in head_w]
+        x = frames.clone().requires_grad_(True)
+        cond = None if condition is None else condition.clone().requires_grad_(True)
+        stack = FeedbackStack([FeedbackLSTM(*p, "sigmoid", steps=T, batch=B) for p in ps])
+        if native:
+            assert _feedback._NativeFrames.of(stack.layers) is not None
+        out = stack.sequence(x, real, hd[0], hd[1], residual, [torch.zeros(B, U)] * 6, cond)
+        y, y_params = out if labels else (out, out)
+        loss = (y * torch.linspace(-1, 2, y.numel()).view_as(y)).sum()
+        loss = loss + (y_params.sin().sum() if labels else 0)
+        loss.backward()
+        grads = [p.grad for layer in ps for p in layer] + [g.grad for g in hd] + [x.grad]
+        results.append([y, y_params, *grads, *([] if cond is None else [cond.grad])])
+    for a, b in zip(*results):
+        assert torch.equal(a, b)

@@ -16,7 +16,10 @@ autograd runs after every step because each step consumes its token.
 :class:`FeedbackStack` steps all layers of a model in one autograd node per frame (the same
 float ops in the same order as a node per layer, so the same results bit for bit): a node costs
 its dispatch in forward and backward, about 6% of an auto-conditioned ``lstm3_long_small`` step
-with a node per layer and frame.
+with a node per layer and frame. :meth:`FeedbackStack.sequence` (the whole unroll in one node)
+runs every layer of a frame in one call of the fused extension where it can
+(:class:`_NativeFrames`: float32 CPU, each GEMM on its ``StepGemm`` path; the same ops, so the
+same bits), without Python between the layers: 1.03x an auto-conditioned step.
 
 Inside an unroll the gate columns are ordered (i, f, o, c) rather than Keras's (i, f, c, o), so
 the three gates are one activation call and the candidate one tanh; the weight gradients are
@@ -178,6 +181,81 @@ def _step_backward(unroll, t, saved, dh, dc, need_x, need_h, need_c):
         d_x = d_xh[:, :F] if need_x else None
         d_h = d_xh[:, F:] if need_h else None
     return d_x, d_h, d_c if need_c else None
+
+
+class _NativeFrames:
+    """The fused extension's frame ops for a stack: every layer of a frame in one C++ call,
+    forward and backward, with each layer's GEMMs on its ``StepGemm`` path (the same ops as
+    :func:`_step_forward` / :func:`_step_backward`, so the same results, without Python between
+    the layers). :meth:`of` gives None where they cannot run (not float32 CPU, no extension, a
+    path without ``native``, layers of different gates)."""
+
+    def __init__(self, ops, layers, forward, batch, code):
+        self.ops, self.layers, self.batch, self.code = ops, layers, batch, code
+        self.fwd = [list(col) for col in zip(*forward)]    # kinds, ws, wts
+        self.bwd = None   # made by ready_backward (the backward GEMMs' weights prepared then)
+        self.biases = [u.bias for u in layers]
+
+    @classmethod
+    def of(cls, layers) -> "_NativeFrames | None":
+        ops = _fused.usable(layers[0].weights)
+        if ops is None or len({u.gate for u in layers}) != 1 or not all(
+                u.weights.dtype == torch.float32 for u in layers):
+            return None
+        batch = layers[0]._forward.batch
+        natives = [u._forward.native() for u in layers]
+        if any(n is None or n[3] != batch for n in natives):
+            return None
+        return cls(ops, layers, [n[:3] for n in natives], batch, _fused.GATE_CODES[layers[0].gate])
+
+    def ready_backward(self) -> bool:
+        """Prepare the layers' backward GEMMs; False where one has no native path (the Python
+        steps then run the backward: what forward kept is the same)."""
+        natives = []
+        for u in self.layers:
+            if u._backward is None:
+                u._backward = _gemm.StepGemm(u.weights.t(), self.batch)
+            natives.append(u._backward.native())
+        if any(n is None or n[3] != self.batch for n in natives):
+            return False
+        self.bwd = [list(col) for col in zip(*(n[:3] for n in natives))]
+        return True
+
+    def forward(self, x, states: list) -> tuple[torch.Tensor, list]:
+        """Frame ``x`` through every layer; updates ``states`` in place, returns the top ``h`` and
+        what :func:`_step_forward` would keep per layer (``((c, g, tc), t)``)."""
+        rows, steps = [], []
+        for u in self.layers:
+            s, t = u.store, u.store.steps
+            if s.xh is None or t >= s.xh.shape[0]:
+                raise RuntimeError(f"FeedbackLSTM: step {t + 1} of an unroll of {u.steps} steps")
+            s.steps += 1
+            rows.append(s.xh[t])
+            steps.append(t)
+        cs = [c.contiguous() for c in states[1::2]]
+        out = self.ops.feedback_frame_forward(x, list(states[0::2]), cs, rows, *self.fwd, self.biases,
+                                              self.batch, self.code)
+        kept = []
+        for k in range(len(self.layers)):
+            states[2 * k], states[2 * k + 1] = out[4 * k], out[4 * k + 1]
+            kept.append(((cs[k], out[4 * k + 2], out[4 * k + 3]), steps[k]))
+        return out[-4], kept
+
+    def backward(self, d_top, d_states: list, frame_kept, need_input: bool, first: bool):
+        """The frame's backward through every layer (top first); updates ``d_states`` in place and
+        returns the bottom layer's input gradient (None where not needed)."""
+        dzs = []
+        for u, (_, t) in zip(self.layers, frame_kept):
+            if u.store.consumed:
+                raise _consumed_error()
+            u.store.ran[t] = True
+            dzs.append(u.store.dz[t])
+        saved = [kept for kept, _ in frame_kept]
+        out = self.ops.feedback_frame_backward(
+            d_top, d_states[0::2], d_states[1::2], [k[0] for k in saved], [k[1] for k in saved],
+            [k[2] for k in saved], dzs, *self.bwd, self.batch, need_input, first, self.code)
+        d_states[:] = out[1:]
+        return out[0]
 
 
 class _LSTMStep(torch.autograd.Function):
@@ -372,6 +450,7 @@ class _Sequence(torch.autograd.Function):
         params = frames.new_empty(B, T, P)
         top = frames.new_empty(T, B, layers[-1].units)   # the head's inputs, for its weight gradient
         kept, prev = [], None
+        native = _NativeFrames.of(layers)   # every layer of a frame in one C++ call where it can
         for t in range(T):
             x = frames[:, t]
             if t > 0 and real[t] is not True:
@@ -379,7 +458,9 @@ class _Sequence(torch.autograd.Function):
             h, frame_kept = x, []
             if condition is not None:
                 h = torch.cat([x, condition if condition.dim() == 2 else condition[:, t]], dim=-1)
-            for k, unroll in enumerate(layers):
+            if native is not None:
+                h, frame_kept = native.forward(h, states)
+            for k, unroll in enumerate(layers if native is None else ()):
                 h, c, saved, step = _step_forward(unroll, h, states[2 * k], states[2 * k + 1])
                 states[2 * k], states[2 * k + 1] = h, c
                 frame_kept.append((saved, step))
@@ -396,6 +477,7 @@ class _Sequence(torch.autograd.Function):
             params[:, t].copy_(y)
             prev = params[:, t, :D]
         ctx.stack, ctx.real, ctx.kept, ctx.residual, ctx.top = stack, real, kept, residual, top
+        ctx.native = native
         ctx.has_bias, ctx.D = bias is not None, D
         ctx.condition_shape = None if condition is None else tuple(condition.shape)
         ctx.set_materialize_grads(False)
@@ -422,6 +504,8 @@ class _Sequence(torch.autograd.Function):
         if ctx.condition_shape is not None and needs[7]:
             d_condition = like.new_zeros(ctx.condition_shape)
         kernel_t = kernel.t()
+        if ctx.native is not None and not ctx.native.ready_backward():
+            ctx.native = None
         d_states: list = [None] * (2 * L)
         carry = None   # the gradient of frame t's prediction from its use as frame t + 1's input
         for t in range(T - 1, -1, -1):
@@ -440,7 +524,9 @@ class _Sequence(torch.autograd.Function):
             d_below = torch.mm(g, kernel_t)                     # into the top layer's h
             fed = t > 0 and real[t] is not True
             need_input = fed or d_frames is not None or d_condition is not None
-            for k in range(L - 1, -1, -1):
+            if ctx.native is not None:
+                d_below = ctx.native.backward(d_below, d_states, kept[t], need_input, t == 0)
+            for k in range(L - 1, -1, -1) if ctx.native is None else ():
                 dh, dc = d_states[2 * k], d_states[2 * k + 1]
                 dh = d_below if dh is None else dh + d_below
                 saved, step = kept[t][k]
@@ -472,5 +558,5 @@ class _Sequence(torch.autograd.Function):
                                                      want_bias)
         if want_bias and d_bias is None:
             d_bias = total.sum((0, 1))
-        ctx.kept = ctx.top = None
+        ctx.kept = ctx.top = ctx.native = None
         return (None, d_frames, None, d_kernel, d_bias, None, None, d_condition, *tokens)

@@ -241,6 +241,80 @@ torch::Tensor sequence_backward(torch::Tensor G, torch::Tensor C, torch::Tensor 
   return dh;
 }
 
+// One frame of a feedback unroll through every layer (gate blocks i, f, o, c), bottom first, as
+// _feedback._step_forward runs it layer by layer: [x, h_k] into the layer's store row xh_k, the
+// product xh_k @ [W; U] on StepGemm's path (kinds[k], ws[k], wts[k]), the cell with the layer's
+// bias. Returns [h_0, c_0, g_0, tc_0, h_1, ...]: the new states and what backward keeps.
+std::vector<at::Tensor> feedback_frame_forward(at::Tensor x, std::vector<at::Tensor> hs, std::vector<at::Tensor> cs,
+                                               std::vector<at::Tensor> xhs, std::vector<int64_t> kinds,
+                                               std::vector<at::Tensor> ws, std::vector<c10::optional<at::Tensor>> wts,
+                                               std::vector<c10::optional<at::Tensor>> biases, int64_t batch,
+                                               int64_t gate) {
+  const size_t L = xhs.size();
+  TORCH_CHECK(hs.size() == L && cs.size() == L && kinds.size() == L && ws.size() == L && wts.size() == L &&
+              biases.size() == L, "motionzoo feedback frame: one state, store row, weight and bias per layer");
+  std::vector<at::Tensor> out;
+  out.reserve(4 * L);
+  at::Tensor below = x;
+  for (size_t k = 0; k < L; ++k) {
+    const int64_t F = below.size(1), U = cs[k].size(1);
+    at::Tensor xh = xhs[k];
+    xh.narrow(1, 0, F).copy_(below);
+    xh.narrow(1, F, U).copy_(hs[k]);
+    at::Tensor g = step_product(kinds[k], xh, ws[k], wts[k], batch);
+    at::Tensor c = cs[k].contiguous();
+    at::Tensor h_new = at::empty_like(c), c_new = at::empty_like(c), tc = at::empty_like(c);
+    cell_forward(g, c, biases[k], h_new, c_new, tc, 2 * U, 3 * U, gate);
+    out.insert(out.end(), {h_new, c_new, g, tc});
+    below = h_new;
+  }
+  return out;
+}
+
+// One frame of the unroll's backward through every layer, top first, as _feedback's Python loop
+// runs _step_backward: d_top is the head's gradient into the top layer's h; dhs / dcs the
+// gradients of each layer's new states from the next frame (undefined: none); cs, gs, tcs what
+// forward kept; dzs the layers' store rows for dz. need_input: the bottom layer's input gradient
+// is wanted; first: frame 0 (its states are constants: no state gradients). Returns
+// [d_x, dh_0, dc_0, dh_1, dc_1, ...] (undefined where not formed).
+std::vector<at::Tensor> feedback_frame_backward(at::Tensor d_top, std::vector<c10::optional<at::Tensor>> dhs,
+                                                std::vector<c10::optional<at::Tensor>> dcs, std::vector<at::Tensor> cs,
+                                                std::vector<at::Tensor> gs, std::vector<at::Tensor> tcs,
+                                                std::vector<at::Tensor> dzs, std::vector<int64_t> kinds,
+                                                std::vector<at::Tensor> ws, std::vector<c10::optional<at::Tensor>> wts,
+                                                int64_t batch, bool need_input, bool first, int64_t gate) {
+  const int64_t L = static_cast<int64_t>(gs.size());
+  TORCH_CHECK(static_cast<int64_t>(dhs.size()) == L && static_cast<int64_t>(dcs.size()) == L &&
+              static_cast<int64_t>(cs.size()) == L && static_cast<int64_t>(tcs.size()) == L &&
+              static_cast<int64_t>(dzs.size()) == L && static_cast<int64_t>(kinds.size()) == L &&
+              static_cast<int64_t>(ws.size()) == L && static_cast<int64_t>(wts.size()) == L,
+              "motionzoo feedback frame backward: one entry per layer");
+  std::vector<at::Tensor> out(1 + 2 * L);
+  at::Tensor d_below = d_top;
+  for (int64_t k = L - 1; k >= 0; --k) {
+    c10::optional<at::Tensor> dh = d_below.defined() ? c10::optional<at::Tensor>(d_below) : c10::nullopt;
+    if (dhs[k].has_value() && dhs[k]->defined()) dh = dh.has_value() ? *dhs[k] + *dh : *dhs[k];
+    c10::optional<at::Tensor> dc;
+    if (dcs[k].has_value() && dcs[k]->defined()) dc = dcs[k]->contiguous();
+    if (dh.has_value()) dh = dh->contiguous();
+    at::Tensor d_c = at::empty_like(cs[k]);
+    feedback_backward(gs[k], cs[k], tcs[k], dh, dc, dzs[k], d_c, gate);
+    const bool need_x = k > 0 || need_input;
+    at::Tensor d_x, d_h;
+    if (need_x || !first) {
+      at::Tensor d_xh = step_product(kinds[k], dzs[k], ws[k], wts[k], batch);   // (B, F + U): [dx, dh]
+      const int64_t U = cs[k].size(1), F = d_xh.size(1) - U;
+      if (need_x) d_x = d_xh.narrow(1, 0, F);
+      if (!first) d_h = d_xh.narrow(1, F, U);
+    }
+    out[1 + 2 * k] = d_h;
+    out[2 + 2 * k] = first ? at::Tensor() : d_c;
+    d_below = d_x;
+  }
+  out[0] = d_below;
+  return out;
+}
+
 namespace {
 
 // dst (n, m) = src (m, n)^T for one tile of at most 16 x 16, in registers where the ISA has a kernel
@@ -311,4 +385,6 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("sequence_backward_cell", &sequence_backward_cell);
   m.def("sequence_forward", &sequence_forward);
   m.def("sequence_backward", &sequence_backward);
+  m.def("feedback_frame_forward", &feedback_frame_forward);
+  m.def("feedback_frame_backward", &feedback_frame_backward);
 }
