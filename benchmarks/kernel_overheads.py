@@ -13,6 +13,9 @@ Two changes, each timed by switching it off and on between interleaved rounds:
 - **frames**: the feedback unroll (auto-conditioning, scheduled sampling) runs every layer of a
   frame in one call of the fused extension (``_feedback._NativeFrames``: forward and backward).
   Former: the layers' steps one by one from Python.
+- **stepper**: ``FrameStepper`` runs a generated frame's LSTM layers in one call of the fused
+  extension (``stepper_frame``). Former: the layers stepped from Python. Workloads ``gen_small``
+  and ``gen_paper``: 50 frames of 32 sequences at ``lstm3_long_small``'s size and the paper's.
 
 Printed: the copies alone at the kernels' shapes (the fused transpose against torch's, best of 5
 warm timings, with a plain ``clone`` for the memory-speed floor); then training steps of
@@ -23,8 +26,8 @@ sequence kernel's 2 x 512 stack (T = 200, B = 32, sigmoid gates); the ratio
 former / new is the median of the rounds'.
 
 Run:
-    python benchmarks/kernel_overheads.py [--rounds 21] [--workloads tf ac stack]
-        [--changes operands loops frames]
+    python benchmarks/kernel_overheads.py [--rounds 21] [--workloads tf ac stack gen_small gen_paper]
+        [--changes operands loops frames stepper]
 """
 from __future__ import annotations
 
@@ -41,6 +44,7 @@ import torch
 
 from motionzoo.models.layers import _feedback, _fused, _gemm
 from motionzoo.models.layers import _rnn_kernels as K
+from motionzoo.models.stepper import FrameStepper
 
 #: (rows, cols) of a source whose transpose the kernels copy: weights (U, 4U) of 256, 512 and
 #: 1000 units, X / H of lstm3_long_small's 60 x 64 rows, the 2 x 512 stack's 200 x 32
@@ -62,8 +66,13 @@ def _set_frames(new: bool, _kept=_feedback._NativeFrames.__dict__["of"]) -> None
     _feedback._NativeFrames.of = _kept if new else classmethod(lambda cls, layers: None)
 
 
+def _set_stepper(new: bool, _kept=FrameStepper._native_frame) -> None:
+    FrameStepper._native_frame = _kept if new else (lambda self: None)
+
+
 CHANGES = {"operands": ("transposed operands", _set_operands), "loops": ("step loops in C++", _set_loops),
-           "frames": ("feedback frames in C++", _set_frames)}
+           "frames": ("feedback frames in C++", _set_frames),
+           "stepper": ("stepper frame in C++", _set_stepper)}
 
 
 def _best(fn, reps: int = 20) -> float:
@@ -119,9 +128,30 @@ def _stack_step():
     return step
 
 
+def _generation(units: int, features: int, frames: int = 50):
+    """``frames`` frames of 32 sequences through a FrameStepper (an LSTM3 of ``units``)."""
+    from motionzoo.models.stepper import FrameStepper
+
+    model = motionzoo.build("lstm3_long_small", input_dim=features, units=units, window=60, bone_loss=0.0)
+    model(np.zeros((1, 60, features), "float32"))
+    stepper = FrameStepper.from_model(model, 32)
+    start = torch.zeros(32, features)
+
+    def run():
+        stepper._native = False   # made again at the first frame, under the change's setting
+        x = start
+        for _ in range(frames):
+            x = stepper(x)
+    return run
+
+
 WORKLOADS = {"tf": ("lstm3_long_small, teacher forcing", lambda: _recipe_step("tf")),
              "ac": ("lstm3_long_small, auto-conditioning 5/10", lambda: _recipe_step("ac")),
-             "stack": ("zoo sequence kernel, 2 x 512, T 200, B 32", _stack_step)}
+             "stack": ("zoo sequence kernel, 2 x 512, T 200, B 32", _stack_step),
+             "gen_small": ("FrameStepper, 50 frames x 32, lstm3_long_small's size",
+                           lambda: _generation(256, 66)),
+             "gen_paper": ("FrameStepper, 50 frames x 32, the paper's 3 x 1000",
+                           lambda: _generation(1000, 192))}
 
 
 def steps(names: list[str], changes: list[str], rounds: int) -> None:
@@ -153,7 +183,7 @@ def steps(names: list[str], changes: list[str], rounds: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--rounds", type=int, default=21)
-    ap.add_argument("--workloads", nargs="+", choices=list(WORKLOADS), default=list(WORKLOADS))
+    ap.add_argument("--workloads", nargs="+", choices=list(WORKLOADS), default=["tf", "ac", "stack"])
     ap.add_argument("--changes", nargs="+", choices=list(CHANGES), default=list(CHANGES))
     args = ap.parse_args()
     ops = _fused.lstm_pointwise()

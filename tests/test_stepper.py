@@ -98,3 +98,31 @@ def test_each_cpu_gemm_gives_the_same_frames(monkeypatch, path):
         got = stepper(frame)
         np.testing.assert_allclose(got.numpy(), keras.ops.convert_to_numpy(want), rtol=1e-5, atol=1e-5)
         frame = got
+
+
+@pytest.mark.parametrize("path", ["packed", "mm", "linear", "onednn"])
+@pytest.mark.parametrize("name", ["lstm3_small", "lstm3_long_small"])   # hard sigmoid, sigmoid gates
+def test_the_fused_frame_gives_the_python_layers_bits_on_every_path(monkeypatch, path, name):
+    """The LSTM layers of a frame in one call of the fused extension: the same frames and states,
+    bit for bit, as the layers stepped from Python."""
+    from motionzoo.models.layers import _fused, _gemm
+
+    if not _gemm.available()[path] or _fused.lstm_pointwise() is None:
+        pytest.skip(f"{path} or the fused extension is not available here")
+    monkeypatch.setenv(_gemm.GEMM_ENV, path)
+    model = _model(name, units=12)
+    runs = []
+    for native in (True, False):
+        stepper = FrameStepper.from_model(model, 4)
+        if not native:
+            stepper._native = None
+        stepper.set_states(model.get_initial_state(4))
+        frame = torch.tensor(np.random.default_rng(5).normal(size=(4, 9)), dtype=torch.float32)
+        frames = []
+        for _ in range(6):
+            frame = stepper(frame).clone()
+            frames.append(frame)
+        assert (stepper._native is not None) == native
+        runs.append(frames + [s for s in stepper.states()])
+    for a, b in zip(*runs):
+        assert torch.equal(a, b)

@@ -12,7 +12,8 @@ the head. For a paper-size LSTM3 that is about 2x the cost of the matmuls themse
   ``clamp_``;
 - in-place gate and cell arithmetic on preallocated buffers (nothing allocated per frame
   but the returned frame), and the layer's new ``h`` written straight into the next GEMM's
-  input buffer;
+  input buffer; with the fused extension (float32 CPU) all LSTM layers of a frame run in one
+  C++ call (``stepper_frame``: the same ops, 1.09x a frame at ``lstm3_long_small``'s size);
 - on CUDA, optionally (``cuda_graph=True``, not yet measured on a GPU) the whole frame
   captured once in a CUDA graph and replayed: one launch instead of ~40 small kernels.
 
@@ -72,6 +73,11 @@ class _PackedLinear:
         if w.device.type == "cpu" and w.dtype == torch.float32:
             self.gemm = StepGemm(self.w, self.batch)
             self.mode = self.gemm.path
+
+    def native(self) -> tuple | None:
+        """``(kind, w, wt, bias)`` for the fused extension's frame (the same ops), or None."""
+        spec = None if self.gemm is None else self.gemm.native()
+        return None if spec is None or spec[3] != self.batch else (*spec[:3], self.b)
 
     def __call__(self, x: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
         """The product, in ``out`` or (the prepacked paths allocate theirs) a new tensor."""
@@ -228,6 +234,7 @@ class FrameStepper:
         self.residual = bool(model.residual)
         self._graph = None
         self._use_graph = bool(cuda_graph) and device.type == "cuda"
+        self._native = False   # the fused frame (made at the first frame), None where it cannot run
 
     @classmethod
     def from_model(cls, model: Any, batch_size: int, **kwargs) -> "FrameStepper | None":
@@ -267,10 +274,29 @@ class FrameStepper:
         """The current states as ``MotionModel.step`` lays them out (copies)."""
         return [s for layer in self.layers for s in layer.states()]
 
+    def _native_frame(self):
+        """The fused extension's frame over the LSTM layers (one C++ call, the same ops as
+        their Python steps, so the same bits), or None (GRU layers, not float32 CPU, no build)."""
+        if not all(isinstance(layer, _LSTMStep) for layer in self.layers):
+            return None
+        ops = _fused.usable(*(layer.xh for layer in self.layers))
+        specs = [layer.linear.native() for layer in self.layers]
+        if ops is None or None in specs or len({layer.gate for layer in self.layers}) != 1:
+            return None
+        gate = self.layers[0].gate
+        code = _fused.GATE_CODES["clamp" if gate == "hard_sigmoid_keras2" else "sigmoid"]
+        kinds, ws, wts, biases = (list(col) for col in zip(*specs))
+        buffers = [[getattr(layer, name) for layer in self.layers] for name in ("xh", "z", "c", "tc")]
+        return lambda: ops.stepper_frame(*buffers, kinds, ws, wts, biases, self.batch, code)
+
     def _frame(self) -> torch.Tensor:
         frame = self.layers[0].input()[:, :self.input_dim]
+        if self._native is False:
+            self._native = None if self._use_graph else self._native_frame()
         h = None
-        for i, layer in enumerate(self.layers):
+        if self._native is not None:
+            h = self._native()
+        for i, layer in enumerate(self.layers if self._native is None else ()):
             h = layer()
             if i + 1 < len(self.layers):
                 self.layers[i + 1].input().copy_(h)

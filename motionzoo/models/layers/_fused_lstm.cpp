@@ -241,6 +241,50 @@ torch::Tensor sequence_backward(torch::Tensor G, torch::Tensor C, torch::Tensor 
   return dh;
 }
 
+// One generated frame through a FrameStepper's LSTM layers (Keras gate blocks i, f, c, o), bottom
+// first, as its Python loop runs them: z_k = xh_k @ [W; U] + b on the layer's GEMM path (the bias
+// inside the product, as _PackedLinear adds it), the cell updating c_k in place and writing h into
+// xh_k's state columns, then h copied into the next layer's input columns. Returns the top h.
+at::Tensor stepper_frame(std::vector<at::Tensor> xhs, std::vector<at::Tensor> zs, std::vector<at::Tensor> cs,
+                         std::vector<at::Tensor> tcs, std::vector<int64_t> kinds, std::vector<at::Tensor> ws,
+                         std::vector<c10::optional<at::Tensor>> wts, std::vector<c10::optional<at::Tensor>> biases,
+                         int64_t batch, int64_t gate) {
+  const size_t L = xhs.size();
+  TORCH_CHECK(L > 0 && zs.size() == L && cs.size() == L && tcs.size() == L && kinds.size() == L &&
+              ws.size() == L && wts.size() == L && biases.size() == L,
+              "motionzoo stepper frame: one buffer set, weight and bias per layer");
+  at::Tensor h;
+  for (size_t k = 0; k < L; ++k) {
+    const int64_t U = cs[k].size(1), F = xhs[k].size(1) - U;
+    const at::Tensor& x = xhs[k];
+    at::Tensor z;
+    if (kinds[k] == GEMM_MM) {   // into the layer's buffer, as torch.addmm / mm with out=
+      z = zs[k];
+      if (biases[k].has_value()) at::addmm_out(z, *biases[k], x, ws[k]);
+      else at::mm_out(z, x, ws[k]);
+    } else if (kinds[k] == GEMM_LINEAR) {
+      z = at::linear(x, *wts[k], biases[k]);
+    } else if (kinds[k] == GEMM_ONEDNN) {
+      static auto op = c10::Dispatcher::singleton().findSchemaOrThrow("mkldnn::_linear_pointwise", "")
+          .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const c10::optional<at::Tensor>&,
+                            c10::string_view, c10::List<c10::optional<at::Scalar>>,
+                            c10::optional<c10::string_view>)>();
+      z = op.call(x.contiguous(), ws[k], biases[k], "none", c10::List<c10::optional<at::Scalar>>(),
+                  c10::string_view(""));
+    } else {
+      TORCH_CHECK(kinds[k] == GEMM_PACKED && wts[k].has_value(), "motionzoo stepper frame: unknown GEMM kind");
+      static auto op = c10::Dispatcher::singleton().findSchemaOrThrow("mkl::_mkl_linear", "")
+          .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&,
+                            const c10::optional<at::Tensor>&, int64_t)>();
+      z = op.call(x.contiguous(), ws[k], *wts[k], biases[k], batch);
+    }
+    h = x.narrow(1, F, U);
+    cell_forward(z, cs[k], c10::nullopt, h, cs[k], tcs[k], 3 * U, 2 * U, gate);
+    if (k + 1 < L) xhs[k + 1].narrow(1, 0, U).copy_(h);
+  }
+  return h;
+}
+
 // One frame of a feedback unroll through every layer (gate blocks i, f, o, c), bottom first, as
 // _feedback._step_forward runs it layer by layer: [x, h_k] into the layer's store row xh_k, the
 // product xh_k @ [W; U] on StepGemm's path (kinds[k], ws[k], wts[k]), the cell with the layer's
@@ -387,4 +431,5 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("sequence_backward", &sequence_backward);
   m.def("feedback_frame_forward", &feedback_frame_forward);
   m.def("feedback_frame_backward", &feedback_frame_backward);
+  m.def("stepper_frame", &stepper_frame);
 }
