@@ -246,9 +246,16 @@ def test_two_processes_reach_the_weights_of_one_with_the_whole_batch(tmp_path):
 
 @pytest.fixture(scope="module")
 def ddp_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("ddp") / "run"
+    base = tmp_path_factory.mktemp("ddp")
+    out = base / "run"
     done = _motionzoo("train", "lstm3_small", "--synthetic", "--out", str(out), "--epochs", "1",
                       "--devices", "2", "--verbose", "0", *QUALITY, *TINY)
+    if done.returncode != 0 and "terminate called without an active exception" in done.stderr:
+        # the rare rank abort of the test above (once more in CI on 2026-12-24, 0 of 10 launches
+        # of this command alone): a second launch, into a fresh directory, tells it from a failure
+        out = base / "run_again"
+        done = _motionzoo("train", "lstm3_small", "--synthetic", "--out", str(out), "--epochs", "1",
+                          "--devices", "2", "--verbose", "0", *QUALITY, *TINY)
     assert done.returncode == 0, done.stderr[-3000:]
     return out, done
 
