@@ -4,6 +4,9 @@
 // the backward of the feedback step about ten: each a pass over (B, 4U) or (B, U) floats and a
 // dispatch. Here each is one loop over the batch rows with ATen's vectorised float math (the
 // same Sleef exp as torch's own CPU kernels, a faster tanh), built for this machine's ISA.
+// Below them: the loops that call them with each step's GEMM (the sequence kernel's steps, a
+// feedback unroll's or a generated frame's layers; the same ops as their Python loops, without
+// Python between the steps), and a blocked transpose for the GEMMs' operands.
 // float32, CPU, unit stride along the last axis; the Python side checks and falls back.
 #include <torch/extension.h>
 #include <ATen/Parallel.h>
