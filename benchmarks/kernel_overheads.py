@@ -10,9 +10,9 @@ Two changes, each timed by switching it off and on between interleaved rounds:
 - **loops**: the sequence kernel's per-step loops (forward and backward) run in C++
   (``sequence_forward`` / ``sequence_backward`` of the fused extension, on ``StepGemm``'s path
   through ``StepGemm.native``). Former: the same ops called step by step from Python.
-- **frames**: the feedback unroll (auto-conditioning, scheduled sampling) runs every layer of a
-  frame in one call of the fused extension (``_feedback._NativeFrames``: forward and backward).
-  Former: the layers' steps one by one from Python.
+- **frames**: the feedback unroll (auto-conditioning, scheduled sampling) runs its frame loop
+  (each frame's input, every layer, the head) in the fused extension (``_feedback._NativeFrames``:
+  forward and backward). Former: the frames and the layers' steps from Python.
 - **stepper**: ``FrameStepper`` runs a generated frame's LSTM layers in one call of the fused
   extension (``stepper_frame``). Former: the layers stepped from Python. Workloads ``gen_small``
   and ``gen_paper``: 50 frames of 32 sequences at ``lstm3_long_small``'s size and the paper's.

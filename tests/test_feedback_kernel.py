@@ -387,10 +387,12 @@ def test_other_heads_keep_the_frame_by_frame_unroll():
 
 
 @pytest.mark.parametrize("path", _gemm.GEMM_PATHS[:4])
-@pytest.mark.parametrize("pattern", ["auto-conditioning, residual", "per sequence, labels per frame"])
+@pytest.mark.parametrize("pattern", ["auto-conditioning, residual", "per sequence, labels per frame",
+                                     "auto-conditioning, labels per take, residual"])
 def test_the_frames_in_c_plus_plus_give_the_python_steps_bits_on_every_path(path, pattern, monkeypatch):
-    """Every layer of a frame in one call of the fused extension (``_NativeFrames``): the same
-    outputs and gradients, bit for bit, as the layer-by-layer Python steps, on each GEMM path."""
+    """The unroll's frame loop in the fused extension (``_NativeFrames``: every frame's input,
+    layers and head): the same outputs and gradients, bit for bit, as the Python frame loop and
+    layer steps, on each GEMM path."""
     from motionzoo.models.layers import _feedback
 
     if not _gemm.available()[path] or _fused.lstm_pointwise() is None:
@@ -405,7 +407,9 @@ def test_the_frames_in_c_plus_plus_give_the_python_steps_bits_on_every_path(path
                for _ in range(2)]
     head_w = [torch.randn(U, P) * 0.3, torch.randn(P)]
     frames = torch.randn(B, T, F)
-    condition = torch.randn(B, T, E) if labels else None
+    condition = None
+    if labels:
+        condition = torch.randn(B, E) if "per take" in pattern else torch.randn(B, T, E)
     if pattern.startswith("auto"):
         real = [True, True, False, False, True, False, False, False, True]
     else:

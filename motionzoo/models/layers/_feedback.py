@@ -17,9 +17,9 @@ autograd runs after every step because each step consumes its token.
 float ops in the same order as a node per layer, so the same results bit for bit): a node costs
 its dispatch in forward and backward, about 6% of an auto-conditioned ``lstm3_long_small`` step
 with a node per layer and frame. :meth:`FeedbackStack.sequence` (the whole unroll in one node)
-runs every layer of a frame in one call of the fused extension where it can
-(:class:`_NativeFrames`: float32 CPU, each GEMM on its ``StepGemm`` path; the same ops, so the
-same bits), without Python between the layers: 1.03x an auto-conditioned step.
+runs its frame loop in the fused extension where it can (:class:`_NativeFrames`: float32 CPU,
+each GEMM on its ``StepGemm`` path; the same ops, so the same bits), without Python between the
+frames: 1.04x an auto-conditioned step.
 
 Inside an unroll the gate columns are ordered (i, f, o, c) rather than Keras's (i, f, c, o), so
 the three gates are one activation call and the candidate one tanh; the weight gradients are
@@ -184,11 +184,12 @@ def _step_backward(unroll, t, saved, dh, dc, need_x, need_h, need_c):
 
 
 class _NativeFrames:
-    """The fused extension's frame ops for a stack: every layer of a frame in one C++ call,
-    forward and backward, with each layer's GEMMs on its ``StepGemm`` path (the same ops as
-    :func:`_step_forward` / :func:`_step_backward`, so the same results, without Python between
-    the layers). :meth:`of` gives None where they cannot run (not float32 CPU, no extension, a
-    path without ``native``, layers of different gates)."""
+    """The fused extension's frame loop for :meth:`FeedbackStack.sequence`: every frame (its
+    input, every layer, the head) from C++, forward and backward, each layer's GEMMs on its
+    ``StepGemm`` path (the same ops as :func:`_step_forward` / :func:`_step_backward` and the
+    Python frame loop, so the same results, without Python between the frames). :meth:`of`
+    gives None where it cannot run (not float32 CPU, no extension, a path without ``native``,
+    layers of different gates)."""
 
     def __init__(self, ops, layers, forward, batch, code):
         self.ops, self.layers, self.batch, self.code = ops, layers, batch, code
@@ -221,41 +222,48 @@ class _NativeFrames:
         self.bwd = [list(col) for col in zip(*(n[:3] for n in natives))]
         return True
 
-    def forward(self, x, states: list) -> tuple[torch.Tensor, list]:
-        """Frame ``x`` through every layer; updates ``states`` in place, returns the top ``h`` and
-        what :func:`_step_forward` would keep per layer (``((c, g, tc), t)``)."""
-        rows, steps = [], []
+    def sequence_forward(self, frames, real, condition, states, kernel, bias, residual, params, top) -> list:
+        """:meth:`FeedbackStack.sequence`'s frame loop (every frame's input, layers and head) in
+        one call; fills ``params`` and ``top`` and returns what the Python loop keeps per frame
+        and layer (``((c, g, tc), step)``)."""
+        T, L = frames.shape[1], len(self.layers)
+        t0s = []
         for u in self.layers:
-            s, t = u.store, u.store.steps
-            if s.xh is None or t >= s.xh.shape[0]:
-                raise RuntimeError(f"FeedbackLSTM: step {t + 1} of an unroll of {u.steps} steps")
-            s.steps += 1
-            rows.append(s.xh[t])
-            steps.append(t)
-        cs = [c.contiguous() for c in states[1::2]]
-        out = self.ops.feedback_frame_forward(x, list(states[0::2]), cs, rows, *self.fwd, self.biases,
-                                              self.batch, self.code)
-        kept = []
-        for k in range(len(self.layers)):
-            states[2 * k], states[2 * k + 1] = out[4 * k], out[4 * k + 1]
-            kept.append(((cs[k], out[4 * k + 2], out[4 * k + 3]), steps[k]))
-        return out[-4], kept
+            s = u.store
+            if s.xh is None or s.steps + T > s.xh.shape[0]:
+                raise RuntimeError(f"FeedbackLSTM: step {s.steps + T} of an unroll of {u.steps} steps")
+            t0s.append(s.steps)
+        kinds, masks = _real_codes(real)
+        flat = self.ops.feedback_sequence_forward(
+            frames, kinds, masks, condition, list(states), [u.store.xh for u in self.layers], t0s, *self.fwd,
+            self.biases, self.batch, self.code, kernel, bias, residual, params, top)
+        for u in self.layers:
+            u.store.steps += T
+        self.t0s = t0s
+        return [[(tuple(flat[3 * (t * L + k):3 * (t * L + k) + 3]), t0s[k] + t) for k in range(L)]
+                for t in range(T)]
 
-    def backward(self, d_top, d_states: list, frame_kept, need_input: bool, first: bool):
-        """The frame's backward through every layer (top first); updates ``d_states`` in place and
-        returns the bottom layer's input gradient (None where not needed)."""
-        dzs = []
-        for u, (_, t) in zip(self.layers, frame_kept):
+    def sequence_backward(self, d_frames_out, d_params_out, total, kernel_t, real, d_frames, d_condition,
+                          residual, kept, D) -> None:
+        """The backward's frame loop in one call: fills ``total`` (each frame's head gradient),
+        ``d_frames``, ``d_condition`` and the layers' dz stores (:meth:`ready_backward` first)."""
+        for u in self.layers:
             if u.store.consumed:
                 raise _consumed_error()
-            u.store.ran[t] = True
-            dzs.append(u.store.dz[t])
-        saved = [kept for kept, _ in frame_kept]
-        out = self.ops.feedback_frame_backward(
-            d_top, d_states[0::2], d_states[1::2], [k[0] for k in saved], [k[1] for k in saved],
-            [k[2] for k in saved], dzs, *self.bwd, self.batch, need_input, first, self.code)
-        d_states[:] = out[1:]
-        return out[0]
+        kinds, masks = _real_codes(real)
+        flat = [tensor for frame in kept for saved, _ in frame for tensor in saved]
+        self.ops.feedback_sequence_backward(
+            d_frames_out, d_params_out, total, kernel_t, kinds, masks, d_frames, d_condition, residual, flat,
+            [u.store.dz for u in self.layers], self.t0s, *self.bwd, self.batch, self.code, D)
+        for u, t0 in zip(self.layers, self.t0s):
+            u.store.ran[t0:t0 + len(kept)] = [True] * len(kept)
+
+
+def _real_codes(real) -> tuple[list[int], list]:
+    """``real`` as the fused extension takes it: per frame 0 (the real frame), 1 (the prediction)
+    or 2 (per sequence, with its (B, 1) mask)."""
+    kinds = [0 if r is True else 1 if r is False else 2 for r in real]
+    return kinds, [r if k == 2 else None for r, k in zip(real, kinds)]
 
 
 class _LSTMStep(torch.autograd.Function):
@@ -450,17 +458,18 @@ class _Sequence(torch.autograd.Function):
         params = frames.new_empty(B, T, P)
         top = frames.new_empty(T, B, layers[-1].units)   # the head's inputs, for its weight gradient
         kept, prev = [], None
-        native = _NativeFrames.of(layers)   # every layer of a frame in one C++ call where it can
-        for t in range(T):
+        native = _NativeFrames.of(layers)
+        if native is not None:   # the frame loop below in C++, the same ops
+            kept = native.sequence_forward(frames, real, condition, states, kernel, bias, residual,
+                                           params, top)
+        for t in range(T if native is None else 0):
             x = frames[:, t]
             if t > 0 and real[t] is not True:
                 x = prev if real[t] is False else torch.where(real[t], x, prev)
             h, frame_kept = x, []
             if condition is not None:
                 h = torch.cat([x, condition if condition.dim() == 2 else condition[:, t]], dim=-1)
-            if native is not None:
-                h, frame_kept = native.forward(h, states)
-            for k, unroll in enumerate(layers if native is None else ()):
+            for k, unroll in enumerate(layers):
                 h, c, saved, step = _step_forward(unroll, h, states[2 * k], states[2 * k + 1])
                 states[2 * k], states[2 * k + 1] = h, c
                 frame_kept.append((saved, step))
@@ -508,7 +517,10 @@ class _Sequence(torch.autograd.Function):
             ctx.native = None
         d_states: list = [None] * (2 * L)
         carry = None   # the gradient of frame t's prediction from its use as frame t + 1's input
-        for t in range(T - 1, -1, -1):
+        if ctx.native is not None:   # the frame loop below in C++, the same ops
+            ctx.native.sequence_backward(d_frames_out, d_params_out, total, kernel_t, real, d_frames,
+                                         d_condition, ctx.residual, kept, D)
+        for t in range(T - 1, -1, -1) if ctx.native is None else ():
             g = total[t]
             if d_params_out is not None:
                 g.copy_(d_params_out[:, t])
@@ -524,9 +536,7 @@ class _Sequence(torch.autograd.Function):
             d_below = torch.mm(g, kernel_t)                     # into the top layer's h
             fed = t > 0 and real[t] is not True
             need_input = fed or d_frames is not None or d_condition is not None
-            if ctx.native is not None:
-                d_below = ctx.native.backward(d_below, d_states, kept[t], need_input, t == 0)
-            for k in range(L - 1, -1, -1) if ctx.native is None else ():
+            for k in range(L - 1, -1, -1):
                 dh, dc = d_states[2 * k], d_states[2 * k + 1]
                 dh = d_below if dh is None else dh + d_below
                 saved, step = kept[t][k]

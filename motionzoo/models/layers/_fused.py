@@ -21,8 +21,9 @@ time). The formulas are the unfused path's; results agree to float32 rounding
   step's GEMM on :class:`._gemm.StepGemm`'s path (:meth:`._gemm.StepGemm.native`) and the cell
   ops above, from C++ (the Python loops cost about 12 us a step; the results are theirs, bit for
   bit);
-- ``feedback_frame_forward`` / ``feedback_frame_backward``: every layer of one frame of a
-  feedback unroll (:class:`._feedback._NativeFrames`), ``stepper_frame``: a generated frame's
+- ``feedback_sequence_forward`` / ``feedback_sequence_backward``: a feedback unroll's frame
+  loop (:class:`._feedback._NativeFrames`; per frame ``feedback_frame_forward`` /
+  ``feedback_frame_backward`` through every layer), ``stepper_frame``: a generated frame's
   LSTM layers (:class:`motionzoo.models.stepper.FrameStepper`), each from C++ on the layers'
   GEMM paths;
 - ``transpose``: a row-major copy of a matrix's transpose, optionally with rows of ones below

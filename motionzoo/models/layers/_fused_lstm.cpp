@@ -362,6 +362,123 @@ std::vector<at::Tensor> feedback_frame_backward(at::Tensor d_top, std::vector<c1
   return out;
 }
 
+// A whole feedback unroll with a linear head, as _feedback._Sequence.forward runs it frame by
+// frame: each frame's input (the real frame, kind 0; the previous prediction, kind 1; per sequence,
+// kind 2, where(mask, real, prediction)), beside the labels' embeddings when given, through every
+// layer (feedback_frame_forward, store rows t0s[k] + t), then the head y = h kernel (+ bias), the
+// residual, into params (B, T, P) and top (T, B, U). states: [h_0, c_0, ...] (contiguous c).
+// Returns, frame after frame and layer after layer, what backward keeps: c, g, tc.
+std::vector<at::Tensor> feedback_sequence_forward(
+    at::Tensor frames, std::vector<int64_t> real_kind, std::vector<c10::optional<at::Tensor>> masks,
+    c10::optional<at::Tensor> condition, std::vector<at::Tensor> states, std::vector<at::Tensor> stores,
+    std::vector<int64_t> t0s, std::vector<int64_t> kinds, std::vector<at::Tensor> ws,
+    std::vector<c10::optional<at::Tensor>> wts, std::vector<c10::optional<at::Tensor>> biases, int64_t batch,
+    int64_t gate, at::Tensor kernel, c10::optional<at::Tensor> bias, bool residual, at::Tensor params,
+    at::Tensor top) {
+  const int64_t T = frames.size(1), D = frames.size(2), P = kernel.size(1);
+  const size_t L = stores.size();
+  TORCH_CHECK(static_cast<int64_t>(real_kind.size()) == T && static_cast<int64_t>(masks.size()) == T &&
+              states.size() == 2 * L && t0s.size() == L, "motionzoo feedback sequence: one entry per frame / layer");
+  std::vector<at::Tensor> hs(L), cs(L), kept;
+  for (size_t k = 0; k < L; ++k) { hs[k] = states[2 * k]; cs[k] = states[2 * k + 1].contiguous(); }
+  kept.reserve(3 * L * T);
+  at::Tensor prev;
+  for (int64_t t = 0; t < T; ++t) {
+    at::Tensor x = frames.select(1, t);
+    if (t > 0 && real_kind[t] == 1) x = prev;
+    else if (t > 0 && real_kind[t] == 2) x = at::where(*masks[t], x, prev);
+    at::Tensor h = x;
+    if (condition.has_value() && condition->defined())
+      h = at::cat({x, condition->dim() == 2 ? *condition : condition->select(1, t)}, -1);
+    std::vector<at::Tensor> rows(L);
+    for (size_t k = 0; k < L; ++k) rows[k] = stores[k].select(0, t0s[k] + t);
+    auto out = feedback_frame_forward(h, hs, cs, rows, kinds, ws, wts, biases, batch, gate);
+    for (size_t k = 0; k < L; ++k) {
+      kept.insert(kept.end(), {cs[k], out[4 * k + 2], out[4 * k + 3]});
+      hs[k] = out[4 * k];
+      cs[k] = out[4 * k + 1];
+    }
+    const at::Tensor& h_top = hs[L - 1];
+    top.select(0, t).copy_(h_top);
+    at::Tensor y = at::matmul(h_top, kernel);   // the head's ops, as the per-frame path runs them
+    if (bias.has_value() && bias->defined()) y = y + *bias;
+    if (residual) {
+      if (P == D) y = x + y;
+      else y.narrow(1, 0, D).copy_(y.narrow(1, 0, D) + x);
+    }
+    at::Tensor slot = params.select(1, t);
+    slot.copy_(y);
+    prev = slot.narrow(1, 0, D);
+  }
+  return kept;
+}
+
+// The unroll's backward, as _feedback._Sequence.backward runs it from the last frame down: each
+// frame's head gradient into total (T, B, P) (from d_params_out and / or d_frames_out, plus the
+// gradient its prediction got as the next frame's input), through the head (kernel_t) and every
+// layer (feedback_frame_backward on the kept c, g, tc and the layers' dz store rows), into the
+// real frames' gradient d_frames (B, T, D), the labels' d_condition, or the previous prediction.
+void feedback_sequence_backward(
+    c10::optional<at::Tensor> d_frames_out, c10::optional<at::Tensor> d_params_out, at::Tensor total,
+    at::Tensor kernel_t, std::vector<int64_t> real_kind, std::vector<c10::optional<at::Tensor>> masks,
+    c10::optional<at::Tensor> d_frames, c10::optional<at::Tensor> d_condition, bool residual,
+    std::vector<at::Tensor> kept, std::vector<at::Tensor> dz_stores, std::vector<int64_t> t0s,
+    std::vector<int64_t> kinds, std::vector<at::Tensor> ws, std::vector<c10::optional<at::Tensor>> wts,
+    int64_t batch, int64_t gate, int64_t D) {
+  const int64_t T = total.size(0), P = total.size(2);
+  const int64_t L = static_cast<int64_t>(dz_stores.size());
+  TORCH_CHECK(static_cast<int64_t>(kept.size()) == 3 * L * T && static_cast<int64_t>(real_kind.size()) == T,
+              "motionzoo feedback sequence backward: kept tensors for every frame and layer expected");
+  auto given = [](const c10::optional<at::Tensor>& t) { return t.has_value() && t->defined(); };
+  std::vector<c10::optional<at::Tensor>> dhs(L), dcs(L);
+  at::Tensor carry;
+  for (int64_t t = T - 1; t >= 0; --t) {
+    at::Tensor g = total.select(0, t);
+    if (given(d_params_out)) {
+      g.copy_(d_params_out->select(1, t));
+      if (given(d_frames_out)) g.narrow(1, 0, D).add_(d_frames_out->select(1, t));
+    } else if (P == D) {
+      g.copy_(d_frames_out->select(1, t));
+    } else {
+      g.zero_();
+      g.narrow(1, 0, D).copy_(d_frames_out->select(1, t));
+    }
+    if (carry.defined()) g.narrow(1, 0, D).add_(carry);
+    at::Tensor d_below = at::mm(g, kernel_t);   // into the top layer's h
+    const bool fed = t > 0 && real_kind[t] != 0;
+    const bool need_input = fed || given(d_frames) || given(d_condition);
+    std::vector<at::Tensor> cs(L), gs(L), tcs(L), dzs(L);
+    for (int64_t k = 0; k < L; ++k) {
+      const size_t i = 3 * (static_cast<size_t>(t) * L + k);
+      cs[k] = kept[i]; gs[k] = kept[i + 1]; tcs[k] = kept[i + 2];
+      dzs[k] = dz_stores[k].select(0, t0s[k] + t);
+    }
+    auto res = feedback_frame_backward(d_below, dhs, dcs, cs, gs, tcs, dzs, kinds, ws, wts, batch, need_input,
+                                       t == 0, gate);
+    for (int64_t k = 0; k < L; ++k) {
+      dhs[k] = res[1 + 2 * k].defined() ? c10::optional<at::Tensor>(res[1 + 2 * k]) : c10::nullopt;
+      dcs[k] = res[2 + 2 * k].defined() ? c10::optional<at::Tensor>(res[2 + 2 * k]) : c10::nullopt;
+    }
+    d_below = res[0];
+    at::Tensor d_x = d_below.defined() ? d_below.narrow(1, 0, D) : at::Tensor();
+    if (given(d_condition)) {
+      at::Tensor d_e = d_below.narrow(1, D, d_below.size(1) - D);
+      if (d_condition->dim() == 2) d_condition->add_(d_e);
+      else d_condition->select(1, t).copy_(d_e);
+    }
+    if (residual) d_x = d_x.defined() ? d_x + g.narrow(1, 0, D) : g.narrow(1, 0, D);
+    if (!fed) {
+      carry = at::Tensor();
+      if (given(d_frames)) d_frames->select(1, t).copy_(d_x);
+    } else if (real_kind[t] == 1) {
+      carry = d_x;
+    } else {   // per sequence: the real frame's rows to the frames, the others to prediction t - 1
+      carry = at::where(*masks[t], at::zeros_like(d_x), d_x);
+      if (given(d_frames)) d_frames->select(1, t).copy_(at::where(*masks[t], d_x, at::zeros_like(d_x)));
+    }
+  }
+}
+
 namespace {
 
 // dst (n, m) = src (m, n)^T for one tile of at most 16 x 16, in registers where the ISA has a kernel
@@ -435,4 +552,6 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("feedback_frame_forward", &feedback_frame_forward);
   m.def("feedback_frame_backward", &feedback_frame_backward);
   m.def("stepper_frame", &stepper_frame);
+  m.def("feedback_sequence_forward", &feedback_sequence_forward);
+  m.def("feedback_sequence_backward", &feedback_sequence_backward);
 }
