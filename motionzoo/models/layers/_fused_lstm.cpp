@@ -181,25 +181,26 @@ namespace {
 // _gemm.StepGemm's paths (its `native()` gives the kind and its prepared weights)
 enum GemmKind : int64_t { GEMM_MM = 0, GEMM_LINEAR = 1, GEMM_ONEDNN = 2, GEMM_PACKED = 3 };
 
-// x (B, K) @ w as StepGemm._product computes it (the same ops, so the same bits): w (K, N) for mm,
-// wt (N, K) for linear, the prepacked weight for oneDNN, MKL's packed one and wt for packed
+// x (B, K) @ w (+ bias) as StepGemm._product computes it (the same ops, so the same bits): w (K, N)
+// for mm, wt (N, K) for linear, the prepacked weight for oneDNN, MKL's packed one and wt for packed
 at::Tensor step_product(int64_t kind, const at::Tensor& x, const at::Tensor& w,
-                        const c10::optional<at::Tensor>& wt, int64_t batch) {
-  if (kind == GEMM_MM) return at::mm(x, w);
-  if (kind == GEMM_LINEAR) return at::linear(x, *wt);
+                        const c10::optional<at::Tensor>& wt, int64_t batch,
+                        const c10::optional<at::Tensor>& bias = c10::nullopt) {
+  if (kind == GEMM_MM) return bias.has_value() ? at::addmm(*bias, x, w) : at::mm(x, w);
+  if (kind == GEMM_LINEAR) return at::linear(x, *wt, bias);
   const at::Tensor xc = x.contiguous();
   if (kind == GEMM_ONEDNN) {
     static auto op = c10::Dispatcher::singleton().findSchemaOrThrow("mkldnn::_linear_pointwise", "")
         .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const c10::optional<at::Tensor>&,
                           c10::string_view, c10::List<c10::optional<at::Scalar>>,
                           c10::optional<c10::string_view>)>();
-    return op.call(xc, w, c10::nullopt, "none", c10::List<c10::optional<at::Scalar>>(), c10::string_view(""));
+    return op.call(xc, w, bias, "none", c10::List<c10::optional<at::Scalar>>(), c10::string_view(""));
   }
   TORCH_CHECK(kind == GEMM_PACKED && wt.has_value(), "motionzoo sequence loop: unknown GEMM kind ", kind);
   static auto op = c10::Dispatcher::singleton().findSchemaOrThrow("mkl::_mkl_linear", "")
       .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&,
                         const c10::optional<at::Tensor>&, int64_t)>();
-  return op.call(xc, w, *wt, c10::nullopt, batch);
+  return op.call(xc, w, *wt, bias, batch);
 }
 
 }  // namespace
@@ -260,26 +261,12 @@ at::Tensor stepper_frame(std::vector<at::Tensor> xhs, std::vector<at::Tensor> zs
   for (size_t k = 0; k < L; ++k) {
     const int64_t U = cs[k].size(1), F = xhs[k].size(1) - U;
     const at::Tensor& x = xhs[k];
-    at::Tensor z;
+    at::Tensor z = zs[k];
     if (kinds[k] == GEMM_MM) {   // into the layer's buffer, as torch.addmm / mm with out=
-      z = zs[k];
       if (biases[k].has_value()) at::addmm_out(z, *biases[k], x, ws[k]);
       else at::mm_out(z, x, ws[k]);
-    } else if (kinds[k] == GEMM_LINEAR) {
-      z = at::linear(x, *wts[k], biases[k]);
-    } else if (kinds[k] == GEMM_ONEDNN) {
-      static auto op = c10::Dispatcher::singleton().findSchemaOrThrow("mkldnn::_linear_pointwise", "")
-          .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const c10::optional<at::Tensor>&,
-                            c10::string_view, c10::List<c10::optional<at::Scalar>>,
-                            c10::optional<c10::string_view>)>();
-      z = op.call(x.contiguous(), ws[k], biases[k], "none", c10::List<c10::optional<at::Scalar>>(),
-                  c10::string_view(""));
     } else {
-      TORCH_CHECK(kinds[k] == GEMM_PACKED && wts[k].has_value(), "motionzoo stepper frame: unknown GEMM kind");
-      static auto op = c10::Dispatcher::singleton().findSchemaOrThrow("mkl::_mkl_linear", "")
-          .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&,
-                            const c10::optional<at::Tensor>&, int64_t)>();
-      z = op.call(x.contiguous(), ws[k], *wts[k], biases[k], batch);
+      z = step_product(kinds[k], x, ws[k], wts[k], batch, biases[k]);
     }
     h = x.narrow(1, F, U);
     cell_forward(z, cs[k], c10::nullopt, h, cs[k], tcs[k], 3 * U, 2 * U, gate);
