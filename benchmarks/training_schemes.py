@@ -142,6 +142,69 @@ def _gemm_rate(m: int, k: int, n: int, reps: int = 200) -> float:
     return 2 * m * k * n / best / 1e9
 
 
+def _products(batch: int, window: int, widths: list[int], units: int, features: int,
+              feedback: bool) -> list:
+    """The products of one training step, as calls on the paths the layers take.
+
+    Teacher forcing (``feedback=False``, the sequence kernel), per layer: the input projection
+    over all frames, one recurrent product a frame forward and one backward (batch x units x
+    4 units: narrower than the bound's batch x (inputs + units)), the input gradient (above the
+    first layer) and both weight gradients over all frames. The feedback unroll
+    (``feedback=True``): per layer and frame ``[x, h] @ [W; U]`` and its backward
+    ``dz @ [W; U]^T`` (the bound's own shapes), one weight gradient over all frames; the head
+    once a frame too. Then the linear head's three products (over all frames, or its weight's).
+    """
+    import torch
+
+    from motionzoo.models.layers import _gemm
+
+    g = torch.Generator().manual_seed(0)
+    M, U, B, T = batch * window, units, batch, window
+
+    def rnd(*shape):
+        return torch.randn(*shape, generator=g)
+
+    def frames(gemm, x):
+        return lambda: [gemm(x) for _ in range(T)]
+
+    work = []
+    for k, F in enumerate(widths):
+        dz = rnd(M, 4 * U)
+        if feedback:
+            w = rnd(F + U, 4 * U)
+            work += [frames(_gemm.StepGemm(w, B), rnd(B, F + U)),
+                     frames(_gemm.StepGemm(w.t(), B), rnd(B, 4 * U)),
+                     lambda x=rnd(M, F + U), dz=dz: _gemm.weight_gradient(x, dz, bias=True)]
+            continue
+        x, w, hs, h, d = rnd(M, F), rnd(F, 4 * U), rnd(M, U), rnd(B, U), rnd(B, 4 * U)
+        work += [lambda x=x, w=w, b=rnd(4 * U): _gemm.matmul(x, w, b),
+                 frames(_gemm.StepGemm(rnd(U, 4 * U), B, op="add"), h),
+                 frames(_gemm.StepGemm(rnd(4 * U, U), B), d),
+                 lambda x=x, dz=dz: _gemm.weight_gradient(x, dz, bias=True),
+                 # the recurrent weight's: the initial state's rows, the other frames' added in place
+                 lambda h=h, d=d, hs=hs, dz=dz: _gemm.addmm_(_gemm.matmul(h.t(), d), hs[B:].t(), dz[B:])]
+        if k:
+            work.append(lambda dz=dz, w=w: _gemm.matmul(dz, w.t()))
+    hs, w, dy = rnd(M, U), rnd(U, features), rnd(M, features)
+    if feedback:   # a frame at a time, on torch's own matmul as the unroll runs it
+        h, d = rnd(B, U), rnd(B, features)
+        work += [lambda: [h @ w for _ in range(T)], lambda: [d @ w.t() for _ in range(T)]]
+    else:
+        work += [lambda: _gemm.matmul(hs, w), lambda: _gemm.matmul(dy, w.t())]
+    work.append(lambda: _gemm.matmul(hs.t(), dy))
+    return work
+
+
+def _products_time(work: list, reps: int = 3) -> float:
+    """Seconds of one pass over :func:`_products`' calls, best of ``reps``."""
+    import torch
+
+    with torch.no_grad():
+        for fn in work:
+            fn()
+        return min(sum(_timed(fn) for fn in work) for _ in range(reps))
+
+
 def _peak() -> float:
     """GFLOP/s of a 2048^3 float32 product on the best path here (``mm`` or oneDNN)."""
     from motionzoo.models.layers import _gemm
@@ -201,11 +264,19 @@ def main() -> None:
     flops = sum(2 * B * T * (F + U) * 4 * U for F in widths["teacher forcing"]) * 3
     times: dict[str, list[float]] = {n: [] for n in SCHEMES}
     bounds: dict[str, list[float]] = {n: [] for n in SCHEMES}
+    # the step's products alone, at the shapes the layers run them, each round: where the time
+    # goes beyond the bound is what the bound's shapes do not capture, and everything else
+    accounted = {"teacher forcing": False, "auto-conditioning 5/10 (the recipe's)": True}
+    product_calls = {name: _products(B, T, widths[name], U, args.features, feedback)
+                     for name, feedback in accounted.items()}
+    products: dict[str, list[float]] = {name: [] for name in accounted}
     all_rates = []
     order = np.random.default_rng(1)
     for _ in range(args.rounds):
         rates = {F: _gemm_rate(B, F + U, 4 * U, reps=50) for F in shapes}
         all_rates.append(rates)
+        for name, calls in product_calls.items():
+            products[name].append(_products_time(calls))
         for name in models:
             bounds[name].append(sum(2 * B * T * (F + U) * 4 * U * 3 / (rates[F] * 1e9) for F in widths[name]))
         # a new order each round: the first model after another's steps pays for cold caches
@@ -238,6 +309,13 @@ def main() -> None:
         ratio = statistics.median(t / b for t, b in zip(times[name], base))
         share = statistics.median(b / t for t, b in zip(times[name], bounds[name]))
         print(f"| {name} | {statistics.median(times[name]):.3f} | {ratio:.2f} | {share:.0%} |")
+    for name in accounted:   # where the time goes: the products alone against the bound, and the rest
+        p, t, bd = products[name], times[name], bounds[name]
+        print(f"{name}: its products alone (at the layers' own shapes) {statistics.median(p):.3f} s = "
+              f"{statistics.median(b / q for b, q in zip(bd, p)):.0%} of the bound's rate; everything else "
+              f"(cells, copies, Keras and the optimizer, the loss) "
+              f"{statistics.median(x - q for x, q in zip(t, p)):.3f} s = "
+              f"{statistics.median((x - q) / x for x, q in zip(t, p)):.0%} of the step")
 
 
 def torch_threads() -> int:
