@@ -155,7 +155,10 @@ class MotionModel(keras.Model):
         as they are.
 
         Raises:
-            ValueError: the sequence's frames have another number of features than the model's.
+            ValueError: the sequence's frames have another number of features than the model's,
+                or its targets are not what the model predicts (``targets="next"`` for
+                ``output_mode="last"``, ``"sequence"`` for ``"sequence"``); the same for a
+                MotionSequence given as ``validation_data``.
 
         Example:
             >>> model = motionzoo.build("lstm3_small", input_dim=train.n_features)  # doctest: +SKIP
@@ -166,13 +169,17 @@ class MotionModel(keras.Model):
         from motionzoo.conventions import Conventions
         from motionzoo.data.sequence import MotionSequence
 
+        width = int(x.n_features) if isinstance(x, MotionSequence) else None
+        if width is not None and self.input_dim is not None and width != self.input_dim:
+            raise ValueError(
+                f"{type(self).__name__}.fit: the MotionSequence has {x.n_features} values per "
+                f"frame ({x.representation} representation, {x.n_joints} joints), the model "
+                f"takes {self.input_dim}; build the model for this data with "
+                f"motionzoo.build(name, dataset=train)")
+        for data, where in ((x, "the MotionSequence"), (kwargs.get("validation_data"), "validation_data")):
+            if isinstance(data, MotionSequence):
+                self._check_targets(data, where)
         if isinstance(x, MotionSequence):
-            if self.input_dim is not None and int(x.n_features) != self.input_dim:
-                raise ValueError(
-                    f"{type(self).__name__}.fit: the MotionSequence has {x.n_features} values per "
-                    f"frame ({x.representation} representation, {x.n_joints} joints), the model "
-                    f"takes {self.input_dim}; build the model for this data with "
-                    f"motionzoo.build(name, dataset=train)")
             self.conventions = Conventions.from_dataset(x, self.zoo_config)
             if self.conditioning is not None:
                 x = self.label_inputs(x, "fit")
@@ -180,6 +187,30 @@ class MotionModel(keras.Model):
         if self.conditioning is not None and isinstance(kwargs.get("validation_data"), MotionSequence):
             kwargs["validation_data"] = self.label_inputs(kwargs["validation_data"], "fit: validation_data")
         return super().fit(x, y, *args, **kwargs)
+
+    def _check_targets(self, sequence: Any, where: str) -> None:
+        """Refuse a MotionSequence whose targets this model does not predict, before Keras
+        meets the shapes (a (B, D) target against (B, T, D) predictions, or the reverse)."""
+        want = "sequence" if self.output_mode == "sequence" else "next"
+        if sequence.targets == want:
+            return
+        entry = (self.zoo_config or {}).get("name")
+        from motionzoo.models.registry import list_models, model_config
+
+        # the registered entry's data settings (the model's own config records the data it was
+        # built for)
+        data = model_config(entry).get("data") or {} if entry in list_models() else {}
+        what = {"next": "the frame after each window", "sequence": "the next frame at every frame"}
+        recipe = (f"; or all three parts as the entry {entry!r} makes them (window "
+                  f"{data.get('window', 200)}, targets {data.get('targets', want)!r}, ...): "
+                  f"motionzoo.runs.make_splits(motionzoo.model_config({entry!r}), paths)"
+                  if data else "")
+        raise ValueError(
+            f"{type(self).__name__}.fit: {where} has targets={sequence.targets!r} "
+            f"({what[sequence.targets]}), but this model (output_mode={self.output_mode!r}) "
+            f"predicts {what[want]}; make the data with targets={want!r} "
+            f"(motionzoo.split(paths, targets={want!r}, ...) or MotionSequence(..., "
+            f"targets={want!r})){recipe}")
 
     def label_inputs(self, sequence: Any, where: str = "fit") -> Any:
         """A labelled MotionSequence as this conditioned model is fed it: batches

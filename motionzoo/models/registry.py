@@ -564,8 +564,14 @@ def _warn_data_differences(cfg: Mapping, dataset: Any) -> None:
         if not same:
             found.append(f"{key} {have!r} (the entry's: {want!r})")
     if found:
+        # other targets are not another recipe but data the model cannot fit: fit refuses them
+        targets = any(f.startswith("targets ") for f in found)
         warnings.warn(f"build({cfg.get('name')!r}): the dataset has {', '.join(found)}; the model "
-                      f"is trained on the dataset's data and its conventions record them. Make "
-                      f"the dataset as the entry says (MotionSequence(..., "
-                      f"{', '.join(f'{k.split()[0]}=...' for k in found)})) to get the recipe",
+                      f"is trained on the dataset's data and its conventions record them"
+                      + (", but it predicts the entry's targets, so fit() refuses this dataset"
+                         if targets else "")
+                      + f". Make the dataset as the entry says (MotionSequence(..., "
+                      f"{', '.join(f'{k.split()[0]}=...' for k in found)}), or all three parts "
+                      f"with motionzoo.runs.make_splits(motionzoo.model_config({cfg.get('name')!r}), "
+                      f"paths)) to get the recipe",
                       stacklevel=3)
