@@ -725,6 +725,13 @@ def prepare_seed(model: Any, seed: Any, *, start: int = 0, up_axis: str = "auto"
     names = list(motion.skeleton.names)
     if list(skeleton.names) != names:
         missing = [n for n in skeleton.names if n not in names]
+        if missing:   # named as another family names them: the known families' map (as --joint-map auto)
+            from motionzoo.data.joint_map import map_motion
+
+            mapped = map_motion(motion, "auto", label)
+            if all(n in mapped.skeleton.names for n in skeleton.names):
+                motion, names = mapped, list(mapped.skeleton.names)
+                missing = []
         if missing:
             raise ValueError(
                 f"generate: {label} has a different skeleton from the model's: it lacks joints "

@@ -70,12 +70,17 @@ def test_train_with_a_joint_map_then_generate_and_evaluate_with_it(bvh_dir, mixe
     assert main(["generate", str(run), "--seed", str(bvh_dir / "cmu_fairmotion" / "01_01.bvh"),
                  "--frames", "5", "--out", str(out)]) == 0
     assert np.load(out)["positions"].shape[0] == 35
-    # a seed whose names the map does not cover: the mismatch keeps its hint
+    # a map that does not cover the seed's names: the known families' map still finds the
+    # model's joints (as for a model fitted in Python, which records no map)
     capsys.readouterr()
     assert main(["generate", str(run), "--seed", mixed[1], "--frames", "5", "--out", str(out),
-                 "--joint-map", "bandai_namco"]) == 1
+                 "--joint-map", "bandai_namco"]) == 0
+    assert np.load(out)["positions"].shape[0] > 5
+    # a seed that no map gives the model's joints (19 joints): the mismatch keeps its hint
+    few = str(bvh_dir / "pypi_bvhtoolbox" / "test_mocapbank.bvh")
+    assert main(["generate", str(run), "--seed", few, "--frames", "5", "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip()
-    assert f"{mixed[1]} has a different skeleton from the model in {run}: it lacks joints" in err
+    assert f"{few} has a different skeleton from the model in {run}: it lacks joints" in err
     assert err.endswith("rename its joints first: motionzoo.data.joint_map.map_motion(seed, 'auto') "
                         "(--joint-map auto), or a map of your own")
     # a bad map file: one line naming the file and the key
