@@ -122,12 +122,66 @@ def test_build_warns_when_the_dataset_is_not_the_entrys_data(global_train):
     assert str(caught[0].message) == (
         "build('lstm3_long_small'): the dataset has representation 'global' (the entry's: "
         "'local'); the model is trained on the dataset's data and its conventions record them. "
-        "Make the dataset as the entry says (MotionSequence(..., representation=...)) to get the "
-        "recipe")
+        "Make the dataset as the entry says (MotionSequence(..., representation=...), or all three "
+        "parts with motionzoo.runs.make_splits(motionzoo.model_config('lstm3_long_small'), paths)) "
+        "to get the recipe")
     assert model.conventions.representation_name == "global"
 
 
+def test_build_warns_that_fit_refuses_a_dataset_of_other_targets(global_train):
+    with pytest.warns(UserWarning) as caught:
+        motionzoo.build("lstm3_long_small", dataset=global_train, representation="global", **TINY)
+    message = str(caught[0].message)
+    assert message.startswith("build('lstm3_long_small'): the dataset has targets 'next' (the entry's: "
+                              "'sequence'); ")
+    assert ", but it predicts the entry's targets, so fit() refuses this dataset. " in message
+
+
+@pytest.mark.parametrize("name, data, found, want", [
+    ("lstm3_long_small", "global_train", "next", "sequence"),
+    ("lstm3_small", "local_train", "sequence", "next"),
+])
+def test_fit_refuses_a_sequence_of_other_targets(name, data, found, want, request):
+    # before: a (B, T, D) prediction against (B, D) targets failed inside Keras' loss with
+    # "The size of tensor a (32) must match the size of tensor b (200)"
+    train = request.getfixturevalue(data)
+    with pytest.warns(UserWarning):   # build's own warning about the dataset
+        model = motionzoo.build(name, dataset=train, **TINY)
+    mode = {"next": "last", "sequence": "sequence"}[want]
+    what = {"next": "the frame after each window", "sequence": "the next frame at every frame"}
+    window, targets = motionzoo.model_config(name)["data"]["window"], want
+    for kwargs, where in (({}, "the MotionSequence"), ({"validation_data": train}, "validation_data")):
+        fit_on = train if where == "the MotionSequence" else None
+        with pytest.raises(ValueError) as caught:
+            model.fit(fit_on, epochs=1, verbose=0, **kwargs)
+        assert str(caught.value) == (
+            f"MotionModel.fit: {where} has targets={found!r} ({what[found]}), but this model "
+            f"(output_mode={mode!r}) predicts {what[want]}; make the data with targets={want!r} "
+            f"(motionzoo.split(paths, targets={want!r}, ...) or MotionSequence(..., "
+            f"targets={want!r})); or all three parts as the entry {name!r} makes them (window "
+            f"{window}, targets {targets!r}, ...): "
+            f"motionzoo.runs.make_splits(motionzoo.model_config({name!r}), paths)")
+
+
 # ------------------------------------------------------------------ generating from a BVH path
+def test_a_model_fitted_on_mapped_joints_takes_a_raw_seed_of_another_naming(bvh_dir):
+    # before: "generate: seed .../01_01.bvh has a different skeleton from the model's: it lacks
+    # joints ['LeftHipJoint', ...]": a model built in Python records no joint map, so the seed
+    # (MotionBuilder names) was not renamed as its training data (3ds-Max names) had been
+    from motionzoo.data.joint_map import map_motion
+
+    train = motionzoo.MotionSequence([str(bvh_dir / "cmu_bvh11" / "131_01.bvh")], joint_map="auto", **DATA)
+    keras.utils.set_random_seed(0)
+    model = motionzoo.build("lstm3_small", dataset=train, **TINY)
+    raw = bvh_dir / "cmu_fairmotion" / "01_01.bvh"
+    names = list(model.conventions.skeleton.names)
+    assert not set(names) <= set(motionzoo.read_bvh(raw).skeleton.names)
+    motion = motionzoo.generate(model, str(raw), 5, verbose=0)
+    renamed = motionzoo.generate(model, map_motion(motionzoo.read_bvh(raw), "auto"), 5, verbose=0)
+    assert list(motion.skeleton.names) == names and motion.n_frames == 5
+    np.testing.assert_array_equal(motion.positions(), renamed.positions())
+
+
 @pytest.mark.parametrize("name", ["lstm3_small", "lstm3_long_small"])
 def test_a_python_built_model_generates_from_a_bvh_path_in_the_datas_units(models, corpus, name):
     # before: lstm3_long_small raised "mat1 and mat2 shapes cannot be multiplied", lstm3_small
