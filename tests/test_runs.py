@@ -476,6 +476,19 @@ def test_the_default_file_split_of_five_takes_trains(bvh_dir):
                              by="file", verbose=0)
 
 
+def test_make_splits_says_once_which_files_are_too_short(bvh_dir):
+    from motionzoo.models.registry import resolve_config
+
+    takes = sorted((bvh_dir / "bandai_namco_dataset1").glob("*.bvh"))[40:44]
+    short = sorted((bvh_dir / "xia_deep_motion_editing").glob("*.bvh"))[:1]   # 35 frames at 30 fps
+    # before: the probe that sizes the default parts said it too, so every run printed it twice
+    with pytest.warns(UserWarning) as caught:
+        training.make_splits(resolve_config("lstm3_long_small"), [*map(str, takes), str(short[0])],
+                             joint_map="auto", joints="shared", verbose=0)
+    skipped = [str(w.message) for w in caught if str(w.message).startswith("skipped 1 file(s) shorter")]
+    assert len(skipped) == 1 and short[0].name in skipped[0]
+
+
 @pytest.mark.slow
 def test_evaluate_refuses_a_run_trained_on_another_runs_test_files(base_run, synthetic_paths,
                                                                   tmp_path, capsys):

@@ -80,10 +80,12 @@ def make_splits(config: Mapping, source: Any, *, seed: int = 0, val: Any = None,
     if labels is not None:
         kwargs["labels"] = labels
     if val is None or test is None:
-        probe = MotionSequence(source, window=kwargs.get("window", 200), step=kwargs.get("step", 100),
-                               normalize=False, shuffle=False, joints=joints, fps=kwargs.get("fps"),
-                               joint_map=joint_map, min_shared=0.5 if min_shared is None else min_shared,
-                               verbose=verbose)
+        with warnings.catch_warnings():   # the split below reads the same files and says it once
+            warnings.simplefilter("ignore")
+            probe = MotionSequence(source, window=kwargs.get("window", 200), step=kwargs.get("step", 100),
+                                   normalize=False, shuffle=False, joints=joints, fps=kwargs.get("fps"),
+                                   joint_map=joint_map, min_shared=0.5 if min_shared is None else min_shared,
+                                   verbose=verbose)
         try:
             default_val, default_test = default_parts(probe._store.lengths, probe.window,
                                                       probe.step, by=by, seed=seed)
