@@ -728,7 +728,10 @@ def prepare_seed(model: Any, seed: Any, *, start: int = 0, up_axis: str = "auto"
         if missing:   # named as another family names them: the known families' map (as --joint-map auto)
             from motionzoo.data.joint_map import map_motion
 
-            mapped = map_motion(motion, "auto", label)
+            try:
+                mapped = map_motion(motion, "auto", label)
+            except ValueError:   # names the map cannot take apart: the seed as it is
+                mapped = motion
             if all(n in mapped.skeleton.names for n in skeleton.names):
                 motion, names = mapped, list(mapped.skeleton.names)
                 missing = []
@@ -736,9 +739,12 @@ def prepare_seed(model: Any, seed: Any, *, start: int = 0, up_axis: str = "auto"
             raise ValueError(
                 f"generate: {label} has a different skeleton from the model's: it lacks joints "
                 f"{missing[:5]}{' ...' if len(missing) > 5 else ''} (model: {skeleton.n_joints} "
-                f"joints, seed: {motion.skeleton.n_joints}). Where the seed names them otherwise, "
-                f"rename its joints first: motionzoo.data.joint_map.map_motion(seed, 'auto') "
-                f"(--joint-map auto), or a map of your own")
+                f"joints, seed: {motion.skeleton.n_joints}), also under the known families' names "
+                f"(--joint-map auto, tried). Seed the model with a take of its own skeleton (a "
+                f"preset's: motionzoo.presets.preset_seed(name)), rename the seed's joints with a "
+                f"map of your own (motionzoo.data.joint_map.map_motion(seed, {{'old': 'new', ...}}), "
+                f"--joint-map map.yaml), or train a model on this skeleton (motionzoo train ENTRY "
+                f"--data FILES)")
         positions = positions[:, [names.index(n) for n in skeleton.names]]
     if skeleton is not motion.skeleton:   # the model's hierarchy and bones, by joint name
         check_seed_skeleton(skeleton, motion.skeleton, f"generate: {label}", seed_positions=seed_positions)

@@ -81,8 +81,8 @@ def test_train_with_a_joint_map_then_generate_and_evaluate_with_it(bvh_dir, mixe
     assert main(["generate", str(run), "--seed", few, "--frames", "5", "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip()
     assert f"{few} has a different skeleton from the model in {run}: it lacks joints" in err
-    assert err.endswith("rename its joints first: motionzoo.data.joint_map.map_motion(seed, 'auto') "
-                        "(--joint-map auto), or a map of your own")
+    assert err.endswith("--joint-map map.yaml), or train a model on this skeleton (motionzoo train ENTRY "
+                        "--data FILES)")
     # a bad map file: one line naming the file and the key
     bad = tmp_path / "bad.yaml"
     bad.write_text("LeftHip: LeftUpLeg\nLeftKnee:\n")

@@ -347,3 +347,19 @@ def test_a_seed_in_neither_layout_names_both(models):
         "generate: a seed of shape (20, 31, 3) fits neither layout: as (T, J, 3) joint positions "
         "it has 31 joints, the model has 64; as (N, T, 3J) frames it has 3 values per frame, the "
         "model takes 192 (3 x 64 joints)")
+
+
+def test_a_seed_of_another_skeleton_is_refused_with_what_to_do_instead(models, bvh_dir):
+    # before: the hint was to rename with the 'auto' map, which generate has tried by then
+    seed = bvh_dir / "cmu_fairmotion" / "01_01.bvh"
+    own = set(motionzoo.read_bvh(seed).skeleton.names)
+    lacks = [n for n in models["lstm3_small"].conventions.skeleton.names if n not in own]
+    with pytest.raises(ValueError) as caught:
+        motionzoo.generate(models["lstm3_small"], str(seed), 5, verbose=0)
+    assert str(caught.value) == (
+        f"generate: seed {seed} has a different skeleton from the model's: it lacks joints "
+        f"{lacks[:5]} ... (model: 64 joints, seed: 31), "
+        f"also under the known families' names (--joint-map auto, tried). Seed the model with a take of "
+        f"its own skeleton (a preset's: motionzoo.presets.preset_seed(name)), rename the seed's joints "
+        f"with a map of your own (motionzoo.data.joint_map.map_motion(seed, {{'old': 'new', ...}}), "
+        f"--joint-map map.yaml), or train a model on this skeleton (motionzoo train ENTRY --data FILES)")
