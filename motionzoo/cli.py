@@ -663,6 +663,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
         message = message.replace("seed Motion", args.seed)   # a --joint-map-renamed seed
         if "different skeleton" in message:
             message = message.replace("from the model's", f"from the model in {source}")
+            if args.preset is not None:   # the clip the preset ships is one of its skeleton
+                message = message.replace("(a preset's: motionzoo.presets.preset_seed(name))",
+                                          "(leave out --seed for the preset's own clip)")
         raise CLIError(message.replace("start must be in", "use --start")) from None
     seed, fps = prepared.frames, prepared.fps
     # arrays, not the Motion generate() returns for a Motion seed: .npz and .gif keep the

@@ -105,3 +105,14 @@ def test_train_with_a_joint_map_then_generate_and_evaluate_with_it(bvh_dir, mixe
     assert settings["n_frames"] == 40 and settings["truth_frames"] == 10
     assert settings["fps"] == pytest.approx(30.0, rel=1e-3)
     assert set(json.loads((ev / "table.json").read_text())["joint_names"]) <= CANONICAL_21
+
+
+def test_a_preset_refuses_a_seed_of_another_skeleton_pointing_to_its_own_clip(bvh_dir, tmp_path, capsys):
+    seed = bvh_dir / "cmu_fairmotion" / "01_01.bvh"
+    assert main(["generate", "--preset", "lstm3_long_small", "--seed", str(seed), "--frames", "5",
+                 "--out", str(tmp_path / "p.npz")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]   # after the licence line
+    assert err.startswith(f"motionzoo generate: error: seed {seed} has a different skeleton from the "
+                          f"model in lstm3_long_small: it lacks joints ")
+    assert "(leave out --seed for the preset's own clip)" in err and "preset_seed" not in err
+    assert not (tmp_path / "p.npz").exists()
