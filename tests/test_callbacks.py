@@ -111,11 +111,31 @@ def test_default_stateful_mode_with_a_zoo_model(windows):
     keras.utils.set_random_seed(2)
     model = motionzoo.build("lstm1", input_dim=D, units=8)
     model.compile(optimizer="rmsprop", loss="mse")
-    cb = MotionQuality(val, n_frames=4, n_seeds=3)            # mode="stateful"
+    cb = MotionQuality(val, n_frames=4, n_seeds=3)            # mode="auto": stateful here
     hist = model.fit(x, y, epochs=1, batch_size=32, verbose=0, callbacks=[cb])
     window = MotionQuality(val, n_frames=4, n_seeds=3, mode="window").compute(model)
     # after the seed both schemes predict the same first frame; over 4 frames they agree closely
     assert hist.history["val_ijv"][0] == pytest.approx(window["val_ijv"], rel=1e-3, abs=1e-6)
+
+
+def test_default_mode_scores_a_plain_keras_model_in_its_own_fit(windows):
+    # before: the default mode="stateful" stopped the user's fit at the first epoch's end with
+    # "generate: mode='stateful' needs a model with step(frame, states) ...; Sequential has none"
+    x, y, val = windows
+    keras.utils.set_random_seed(2)
+    model = keras.Sequential([keras.Input((T, D)), keras.layers.LSTM(8), keras.layers.Dense(D)])
+    model.compile(optimizer="rmsprop", loss="mse")
+    hist = model.fit(x, y, epochs=2, batch_size=32, verbose=0,
+                     callbacks=[MotionQuality(val, n_frames=4, n_seeds=3)])
+    window = MotionQuality(val, n_frames=4, n_seeds=3, mode="window").compute(model)
+    assert len(hist.history["val_ijv"]) == 2
+    assert hist.history["val_ijv"][-1] == window["val_ijv"]   # the same generation, the same weights
+    # evaluate_models picks the same way for such a model
+    from motionzoo.evaluation import evaluate_models
+
+    seed, truth, parents = val
+    table = evaluate_models({"mine": model}, (seed, truth, parents), n_frames=4, n_seeds=3, verbose=0).table
+    assert table["mine"]["IJV_avg"] == pytest.approx(window["val_ijv"], rel=1e-6)
 
 
 def test_values_match_evaluate_models_and_err_400ms_when_reached(windows):

@@ -19,7 +19,7 @@ __all__ = ["epoch_figures"]
 _GAP_CAP = 10.0
 
 
-def epoch_figures(model: Any, seeds: ValidationSeeds, n_frames: int, *, mode: str = "stateful",
+def epoch_figures(model: Any, seeds: ValidationSeeds, n_frames: int, *, mode: str = "auto",
                   batch_size: int = 32, representation: Any = None, prefix: str = "val_",
                   block: int = 100) -> dict[str, float]:
     """Generate ``n_frames`` from every seed with ``model`` and score them: ``{prefix + "ijv": ...}``.

@@ -61,8 +61,9 @@ class MotionQuality(keras.callbacks.Callback):
         n_frames: frames generated per seed.
         n_seeds: seeds scored.
         every_n_epochs: score on epochs 0, n, 2n, ...
-        mode: ``"stateful"`` (zoo models), ``"window"`` (any Keras model) or ``"auto"``; see
-            :func:`motionzoo.synthesis.generate`.
+        mode: ``"auto"`` (the default: stateful for zoo models, window for any other Keras
+            model, so the callback goes into the fit of a model of one's own),
+            ``"stateful"`` or ``"window"``; see :func:`motionzoo.synthesis.generate`.
         batch_size: seeds generated together.
         cm_per_unit: centimetres per unit; default the dataset's, else 1.
         prefix: prefix of the logged names.
@@ -79,7 +80,7 @@ class MotionQuality(keras.callbacks.Callback):
     """
 
     def __init__(self, validation_data: Any, n_frames: int = 100, n_seeds: int = 8,
-                 every_n_epochs: int = 1, mode: str = "stateful", batch_size: int = 32,
+                 every_n_epochs: int = 1, mode: str = "auto", batch_size: int = 32,
                  cm_per_unit: float | None = None, prefix: str = "val_", *,
                  truth_frames: int | None = None, fps: float | None = None,
                  retention_block: int | None = None, bones: Any = "rigid"):

@@ -52,7 +52,7 @@ def evaluate_models(
     test_data: Any,
     n_frames: int = 400,
     n_seeds: int = 500,
-    mode: str = "stateful",
+    mode: str = "auto",
     batch_size: int = 32,
     cm_per_unit: float | None = None,
     energy_threshold: float | None = None,
@@ -88,8 +88,8 @@ def evaluate_models(
             ``(seed (N, T, 3J), truth (N, F>=truth_frames, 3J), parents[, joint_names])`` in raw units.
         n_frames: frames generated per seed (the paper: 400).
         n_seeds: seed windows (the paper: 500); fewer when the data has fewer.
-        mode: generation scheme, ``"stateful"`` (fast, zoo models) or ``"window"`` (the paper's,
-            any model); ``"auto"`` picks per model.
+        mode: generation scheme: ``"auto"`` (the default) picks per model, ``"stateful"``
+            (fast, zoo models) or ``"window"`` (the paper's, any model).
         batch_size: seeds generated together.
         cm_per_unit: centimetres per position unit; default the dataset's, else 1.
         energy_threshold: when given, the table also has ``IJV_above`` (IJV_avg over the samples
