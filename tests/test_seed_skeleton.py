@@ -48,6 +48,21 @@ def test_one_factor_on_every_bone_is_refused_naming_it(scale, factor, back):
         check_seed_skeleton(_rig(), _rig(scale=scale), "s")
 
 
+def test_another_rig_in_other_units_is_refused_though_its_proportions_differ():
+    # before: only one factor on every bone was refused; a Mixamo seed (cm) for a model of CMU's
+    # units had bones 3.6-20x the model's and passed with a warning, and generated a figure a
+    # tenth of the seed's size
+    with pytest.raises(ValueError, match=r"s: every bone is 3-4.2x the model's \(median 3x, 5 bones\): "
+                                         r"the seed is in other units than the model's data; rescale it "
+                                         r"by about 0.333"):
+        check_seed_skeleton(_rig(), _rig(scale=3.0, bone_scale=1.4), "s")
+    with pytest.raises(ValueError, match=r"every bone is 0.3-0.42x the model's \(median 0.3x"):
+        check_seed_skeleton(_rig(), _rig(scale=0.3, bone_scale=1.4), "s")
+    # a body 1.6x the model's with one limb longer still: other proportions, a warning
+    with pytest.warns(UserWarning, match=r"5 of 5 bones differ"):
+        check_seed_skeleton(_rig(), _rig(scale=1.6, bone_scale=1.4), "s")
+
+
 def test_other_proportions_warn_naming_the_worst_bone():
     with pytest.warns(UserWarning, match=r"1 of 5 bones differ .* more than 25% \(worst: 'LeftLeg', 1.40x\)"):
         check_seed_skeleton(_rig(), _rig(bone_scale=1.4), "s")

@@ -40,6 +40,8 @@ __all__ = ["check_seed_skeleton", "rest_positions"]
 _MIN_BONE = 1e-3
 # all bones within this relative spread of one factor: a change of units, not a body
 _UNIFORM = 0.02
+# every bone more than this factor longer (or shorter) than the model's: another unit, not a build
+_OTHER_UNITS = 2.0
 
 
 def rest_positions(skeleton: Any) -> np.ndarray:
@@ -123,6 +125,12 @@ def check_seed_skeleton(model_skeleton: Any, seed_skeleton: Any, label: str, *,
         raise ValueError(f"{label}: every bone is {factor:.3g}x the model's ({len(ratios)} bones): the "
                          f"seed is in other units; rescale it by {1 / factor:.3g} (e.g. --cm-per-unit "
                          f"/ cm_per_unit= when training, or convert the file)")
+    # another rig in other units: its proportions differ too, but every bone is far off one way
+    if factor > 0 and (ratios.min() > _OTHER_UNITS or ratios.max() < 1 / _OTHER_UNITS):
+        raise ValueError(f"{label}: every bone is {ratios.min():.3g}-{ratios.max():.3g}x the model's "
+                         f"(median {factor:.3g}x, {len(ratios)} bones): the seed is in other units "
+                         f"than the model's data; rescale it by about {1 / factor:.3g} (convert the "
+                         f"file), or train on takes of its units")
     off = np.abs(ratios - 1) > warn_ratio
     if off.any():
         worst = int(np.argmax(np.abs(ratios - 1)))
