@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from motionzoo.bvh import read_bvh
+from motionzoo.bvh.compare import rest_positions
 from motionzoo.bvh.skeleton import Skeleton
 from motionzoo.data import MotionSequence, split
 from motionzoo.data.joint_map import (
@@ -171,3 +172,19 @@ def test_unknown_names_and_missing_files_say_what_is_accepted(tmp_path):
         resolve_joint_map({"a": 1})
     with pytest.raises(JointMapError, match="joint_map must be"):
         resolve_joint_map(3)
+
+
+def test_files_in_different_units_warn_naming_both(family_files, tmp_path):
+    # before: Bandai-Namco's centimetres beside CMU's units trained one model on both scales
+    # silently, and a seed of either was far from the skeleton the model records
+    files = [family_files["cmu_biped"], family_files["bandai_namco"]]
+    with pytest.warns(UserWarning) as rec:
+        load_source(files, window=60, joints="shared", joint_map="auto", cache_dir=tmp_path)
+    sizes = [float(np.ptp(rest_positions(read_bvh(f).skeleton), axis=0).max()) for f in files]
+    found = [str(w.message) for w in rec if "differ in size" in str(w.message)]
+    assert len(found) == 1
+    assert found[0].startswith("the files' skeletons differ in size by ")
+    assert f"in {files[0].name}, " in found[0]
+    assert f"in {files[1].name}): they are in different units" in found[0]
+    ratio = float(found[0].split("differ in size by ")[1].split("x")[0])
+    assert 5 < ratio < 10 and sizes[1] / sizes[0] > 4   # centimetres against CMU's units
