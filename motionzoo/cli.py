@@ -247,13 +247,16 @@ def _example_skeleton():
     return synthetic_skeleton()
 
 
-def _param_count(name: str) -> int:
+def _param_count(name: str, width: bool = False) -> int | tuple[int, int]:
+    """Parameters of entry ``name`` for the paper's 64 joints in its representation (and, with
+    ``width``, the values per frame it then takes)."""
     # Counting needs shapes only: zeros initialisers skip the costly orthogonal (QR) draws.
     valid = set(valid_overrides(model_config(name)))
     fast = {k: "zeros" for k in ("kernel_initializer", "recurrent_initializer",
                                  "output_kernel_initializer") if k in valid}
     model = build(name, skeleton=_example_skeleton(), compile=False, **fast)
-    return int(model.count_params())
+    count = int(model.count_params())
+    return (count, int(model.input_dim)) if width else count
 
 
 def _shorten(text: str, width: int = 600) -> str:
@@ -291,7 +294,8 @@ def cmd_info(args: argparse.Namespace) -> int:
         return 0
     config = model_config(args.name)
     print(yaml.safe_dump(config, sort_keys=False).rstrip())
-    print(f"# parameters for 64 joints (192 features): {_param_count(args.name):,}")
+    count, width = _param_count(args.name, width=True)
+    print(f"# parameters for 64 joints ({width} values per frame in its representation): {count:,}")
     return 0
 
 

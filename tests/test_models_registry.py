@@ -300,8 +300,11 @@ def test_input_dim_from_dataset_or_skeleton():
 
     assert build("lstm1_small", dataset=StandInDataset(), units=4).input_dim == 15
     assert build("lstm1_small", skeleton=StandInSkeleton(), units=4).input_dim == 12
-    with pytest.raises(ConfigError, match="input_dim=, dataset= or skeleton="):
-        build("lstm1_small")
+    # nothing given: the paper's 64 joints, so build("lstm3") is the paper's model
+    assert build("lstm1_small", units=4).input_dim == 192
+    # a skeleton's width follows the entry's representation: the local one adds the ground motion
+    assert build("lstm3_long_small", skeleton=StandInSkeleton(), units=4).input_dim == 15
+    assert build("lstm3_long_small", units=4).input_dim == 195
 
 
 def test_register_model_for_users_own_builder():

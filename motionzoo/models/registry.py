@@ -448,12 +448,19 @@ def apply_overrides(config: dict, overrides: Mapping[str, Any]) -> dict:
     return cfg
 
 
-def _skeleton_input_dim(skeleton) -> int:
+def _skeleton_input_dim(skeleton, cfg: Mapping) -> int:
+    """Values per frame of ``skeleton``'s motion in the entry's representation (``data``):
+    3J global positions, or the local representation's joints below the pelvis plus its
+    ground motion (3J + 3 where the pelvis is the root)."""
     names = getattr(skeleton, "names", None)
     if names is None:
         raise ConfigError(f"skeleton must have .names, .parents and .offsets; got "
                           f"{type(skeleton).__name__}")
-    return 3 * len(names)
+    from motionzoo.data.representation import make_representation
+
+    local = make_representation(str(cfg.get("data", {}).get("representation", "global")),
+                                list(names), getattr(skeleton, "parents", None))
+    return 3 * len(names) if local is None else int(local.n_features)
 
 
 def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
@@ -463,8 +470,10 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
 
     Args:
         name_or_config: a registered name (``"lstm3"``), a path to a YAML config, or a dict.
-        input_dim: features per frame (3J). Defaults to ``dataset.n_features`` or to
-            ``3 * n_joints`` of ``skeleton``.
+        input_dim: values per frame. Defaults to ``dataset.n_features``, else to the width of
+            ``skeleton``'s motion in the entry's representation (``3 * n_joints`` for global
+            positions), else to the paper's 64 joints (192 for global positions), so that
+            ``build("lstm3")`` gives the paper's model; ``fit`` on data of another width says so.
         window: window length recorded on the model; defaults to ``dataset.window``, else to
             the config's ``data.window``.
         compile: compile with the config's optimizer and loss (``loss: {mse: 1.0,
@@ -510,10 +519,11 @@ def build(name_or_config: str | Path | Mapping, *, input_dim: int | None = None,
             # the label fields and vocabularies the model's ids index: the training data's
             cfg["data"]["labels"] = dataset.labels.get_config()
     if input_dim is None:
-        if skeleton is None:
-            raise ConfigError(f"build({cfg['name']!r}): pass input_dim=, dataset= or skeleton= "
-                              f"so the model knows the number of features per frame")
-        input_dim = _skeleton_input_dim(skeleton)
+        from motionzoo.data.synthetic import synthetic_skeleton
+
+        # nothing says which data: the paper's 64 joints (192 values a frame for the paper's
+        # global positions); fit() names the mismatch if the data are other
+        input_dim = _skeleton_input_dim(skeleton if skeleton is not None else synthetic_skeleton(), cfg)
     if window is None:
         window = cfg["data"].get("window")
     else:
