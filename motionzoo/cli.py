@@ -13,6 +13,7 @@ import math
 import os
 import re
 import sys
+import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -661,7 +662,14 @@ def cmd_generate(args: argparse.Namespace) -> int:
         raise CLIError(str(missing_conventions(f"{source}: the model", "a BVH seed needs them")))
     control = {"labels": _requested_labels(args, model), "path": _root_path(args.path)}
     try:
-        prepared = prepare_seed(model, _mapped_seed(args), start=args.start, up_axis=args.up)
+        with warnings.catch_warnings(record=True) as said:   # a renamed seed is a Motion: name its file
+            warnings.simplefilter("always")
+            try:
+                prepared = prepare_seed(model, _mapped_seed(args), start=args.start, up_axis=args.up)
+            finally:
+                kept = list(said)
+        for w in kept:
+            warnings.warn(str(w.message).replace("seed Motion", args.seed), w.category, stacklevel=2)
     except ValueError as error:
         message = str(error).removeprefix("generate: ").replace("up_axis=", "--up ")
         message = message.replace("seed Motion", args.seed)   # a --joint-map-renamed seed

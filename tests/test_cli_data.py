@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
 
+import motionzoo
 from motionzoo._io import load_yaml
 from motionzoo.bvh import read_bvh
 from motionzoo.cli import _shorten, main
@@ -116,3 +118,22 @@ def test_a_preset_refuses_a_seed_of_another_skeleton_pointing_to_its_own_clip(bv
                           f"model in lstm3_long_small: it lacks joints ")
     assert "(leave out --seed for the preset's own clip)" in err and "preset_seed" not in err
     assert not (tmp_path / "p.npz").exists()
+
+
+def test_a_renamed_seeds_warnings_name_its_file(bvh_dir, tmp_path, monkeypatch):
+    # a seed renamed by --joint-map reaches prepare_seed as a Motion: its warnings said "seed
+    # Motion" where the errors already named the file
+    import motionzoo.cli as cli
+
+    real = cli.prepare_seed
+    seed = str(bvh_dir / "bandai_namco_dataset1" / "dataset-1_walk_normal_001.bvh")
+
+    def warning_prepare_seed(model, motion, **kwargs):   # as check_seed_skeleton warns a Motion
+        assert isinstance(motion, motionzoo.Motion)
+        warnings.warn("generate: seed Motion: 3 of 20 bones differ from the model's skeleton", UserWarning)
+        return real(model, seed, **kwargs)
+
+    monkeypatch.setattr(cli, "prepare_seed", warning_prepare_seed)
+    with pytest.warns(UserWarning, match=rf"^generate: {seed}: 3 of 20 bones differ"):
+        assert main(["generate", "--preset", "lstm3_long_small", "--seed", seed, "--joint-map", "auto",
+                     "--frames", "2", "--out", str(tmp_path / "w.npz")]) == 0
