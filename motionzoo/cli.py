@@ -568,8 +568,9 @@ def _unique_name(entry: _Entry, entries: Sequence[_Entry]) -> str:
     return label if len(same) == 1 else f"{label} #{same.index(entry) + 1}"
 
 
-def _mapped_seed(args: argparse.Namespace) -> Any:
-    """--seed, its joints renamed by --joint-map (default: the run's recorded map)."""
+def _mapped_seed(args: argparse.Namespace, model_names: Sequence[str] | None = None) -> Any:
+    """--seed, its joints renamed by --joint-map (default: the run's recorded map), unless it
+    already has every joint of ``model_names`` under the model's own names."""
     spec = args.joint_map
     config = Path(args.run) / "config.yaml" if args.run is not None else None
     if spec is None and config is not None and config.is_file():
@@ -580,6 +581,8 @@ def _mapped_seed(args: argparse.Namespace) -> Any:
     from motionzoo.data.joint_map import map_motion
 
     motion = read_bvh(args.seed)
+    if model_names is not None and set(model_names) <= set(motion.skeleton.names):
+        return args.seed   # named as the model's joints already: a map would only rename them away
     mapped = map_motion(motion, spec, args.seed)
     return args.seed if mapped is motion else mapped   # the path: messages name the file
 
@@ -665,7 +668,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         with warnings.catch_warnings(record=True) as said:   # a renamed seed is a Motion: name its file
             warnings.simplefilter("always")
             try:
-                prepared = prepare_seed(model, _mapped_seed(args), start=args.start, up_axis=args.up)
+                names = conv.skeleton.names if conv.skeleton is not None else None
+                prepared = prepare_seed(model, _mapped_seed(args, names), start=args.start, up_axis=args.up)
             finally:
                 kept = list(said)
         for w in kept:

@@ -125,15 +125,28 @@ def test_a_renamed_seeds_warnings_name_its_file(bvh_dir, tmp_path, monkeypatch):
     # Motion" where the errors already named the file
     import motionzoo.cli as cli
 
+    take = bvh_dir / "bandai_namco_dataset1" / "dataset-1_walk_normal_001.bvh"
+    renamed = tmp_path / "renamed.bvh"   # one joint named otherwise, and the map that undoes it
+    renamed.write_text(take.read_text().replace("JOINT Chest\n", "JOINT Torso\n"))
+    (tmp_path / "map.yaml").write_text("Torso: Chest\n")
     real = cli.prepare_seed
-    seed = str(bvh_dir / "bandai_namco_dataset1" / "dataset-1_walk_normal_001.bvh")
 
     def warning_prepare_seed(model, motion, **kwargs):   # as check_seed_skeleton warns a Motion
-        assert isinstance(motion, motionzoo.Motion)
+        assert isinstance(motion, motionzoo.Motion) and "Chest" in motion.skeleton.names
         warnings.warn("generate: seed Motion: 3 of 20 bones differ from the model's skeleton", UserWarning)
-        return real(model, seed, **kwargs)
+        return real(model, motion, **kwargs)
 
     monkeypatch.setattr(cli, "prepare_seed", warning_prepare_seed)
-    with pytest.warns(UserWarning, match=rf"^generate: {seed}: 3 of 20 bones differ"):
-        assert main(["generate", "--preset", "lstm3_long_small", "--seed", seed, "--joint-map", "auto",
-                     "--frames", "2", "--out", str(tmp_path / "w.npz")]) == 0
+    with pytest.warns(UserWarning, match=rf"^generate: {renamed}: 3 of 20 bones differ"):
+        assert main(["generate", "--preset", "lstm3_long_small", "--seed", str(renamed), "--joint-map",
+                     str(tmp_path / "map.yaml"), "--frames", "2", "--out", str(tmp_path / "w.npz")]) == 0
+
+
+def test_a_seed_named_as_the_model_is_not_renamed_away_by_joint_map(bvh_dir, tmp_path, capsys):
+    # before: --joint-map auto renamed a Bandai-Namco seed onto the canonical names, which the
+    # Bandai-trained preset does not have, and generation was refused
+    seed = str(bvh_dir / "bandai_namco_dataset1" / "dataset-1_walk_normal_001.bvh")
+    out = tmp_path / "w.npz"
+    assert main(["generate", "--preset", "lstm3_long_small", "--seed", seed, "--joint-map", "auto",
+                 "--frames", "3", "--out", str(out)]) == 0
+    assert np.load(out)["positions"].shape[0] == 63
