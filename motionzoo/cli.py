@@ -418,6 +418,22 @@ def _evaluation_data(entries: Sequence[_Entry], data: Sequence[str] | None, join
     return _evaluation_files(entries, data, joint_map, up)
 
 
+def _needed_joint_map(joint_map: Any, entry: "_Entry", source: Any) -> Any:
+    """``joint_map``, or None where the data's (first) file already names every joint of the
+    model as the model does: the map would only rename them away (``--joint-map auto`` on
+    Bandai-Namco takes for the Bandai-trained presets)."""
+    skeleton = getattr(entry.conventions, "skeleton", None)
+    if joint_map is None or skeleton is None:
+        return joint_map
+    from motionzoo.bvh import read_bvh
+    from motionzoo.data.sources import resolve_paths
+
+    paths = resolve_paths(source) or []
+    if paths and set(skeleton.names) <= set(read_bvh(paths[0]).skeleton.names):
+        return None
+    return joint_map
+
+
 def _evaluation_files(entries: Sequence[_Entry], data: Sequence[str] | None, joint_map: Any,
                       up: str):
     first = entries[0]
@@ -428,6 +444,7 @@ def _evaluation_files(entries: Sequence[_Entry], data: Sequence[str] | None, joi
             if not Path(item).exists():
                 raise CLIError(f"evaluation data {item} does not exist")
         source = [str(s) for s in data] if len(data) > 1 else str(data[0])
+        joint_map = _needed_joint_map(joint_map, first, source)
         # a conditioned model continues each seed as its take's labels: read them the model's way
         conditioned = next((e.model.conditioning for e in entries
                             if getattr(e.model, "conditioning", None) is not None), None)

@@ -150,3 +150,15 @@ def test_a_seed_named_as_the_model_is_not_renamed_away_by_joint_map(bvh_dir, tmp
     assert main(["generate", "--preset", "lstm3_long_small", "--seed", seed, "--joint-map", "auto",
                  "--frames", "3", "--out", str(out)]) == 0
     assert np.load(out)["positions"].shape[0] == 63
+
+
+def test_evaluate_does_not_rename_data_named_as_the_model_away(bvh_dir, tmp_path):
+    # before: --joint-map auto renamed Bandai-Namco takes onto the canonical names and the Bandai
+    # preset's joints were "not found"
+    folder = bvh_dir / "bandai_namco_dataset1"
+    takes = [str(folder / "dataset-1_walk_not-confident_001.bvh"), str(folder / "dataset-1_walk_sad_002.bvh")]
+    out = tmp_path / "eval"
+    assert main(["evaluate", "--preset", "lstm3_long_small", "--data", *takes, "--joint-map", "auto",
+                 "--out", str(out), "--n-frames", "20", "--n-seeds", "2", "--allow-overlap"]) == 0
+    table = json.loads((out / "table.json").read_text())
+    assert table["settings"]["n_seeds"] == 2 and "lstm3_long_small" in table["table"]
