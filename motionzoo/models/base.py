@@ -191,15 +191,15 @@ class MotionModel(keras.Model):
     def _check_targets(self, sequence: Any, where: str) -> None:
         """Refuse a MotionSequence whose targets this model does not predict, before Keras
         meets the shapes (a (B, D) target against (B, T, D) predictions, or the reverse)."""
+        from motionzoo.models.registry import list_models, model_config
+
         want = "sequence" if self.output_mode == "sequence" else "next"
         if sequence.targets == want:
             return
         entry = (self.zoo_config or {}).get("name")
-        from motionzoo.models.registry import list_models, model_config
-
         # the registered entry's data settings (the model's own config records the data it was
         # built for)
-        data = model_config(entry).get("data") or {} if entry in list_models() else {}
+        data = (model_config(entry).get("data") or {}) if entry in list_models() else {}
         what = {"next": "the frame after each window", "sequence": "the next frame at every frame"}
         recipe = (f"; or all three parts as the entry {entry!r} makes them (window "
                   f"{data.get('window', 200)}, targets {data.get('targets', want)!r}, ...): "
