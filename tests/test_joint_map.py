@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from motionzoo.bvh import read_bvh
-from motionzoo.bvh.compare import rest_positions
 from motionzoo.bvh.skeleton import Skeleton
 from motionzoo.data import MotionSequence, split
 from motionzoo.data.joint_map import (
@@ -180,11 +179,16 @@ def test_files_in_different_units_warn_naming_both(family_files, tmp_path):
     files = [family_files["cmu_biped"], family_files["bandai_namco"]]
     with pytest.warns(UserWarning) as rec:
         load_source(files, window=60, joints="shared", joint_map="auto", cache_dir=tmp_path)
-    sizes = [float(np.ptp(rest_positions(read_bvh(f).skeleton), axis=0).max()) for f in files]
     found = [str(w.message) for w in rec if "differ in size" in str(w.message)]
     assert len(found) == 1
-    assert found[0].startswith("the files' skeletons differ in size by ")
-    assert f"in {files[0].name}, " in found[0]
-    assert f"in {files[1].name}): they are in different units" in found[0]
+    assert found[0].startswith("the files' figures differ in size by ")
+    assert f" long in all in {files[0].name}, " in found[0]
+    assert f" in {files[1].name}): they are in different units" in found[0]
     ratio = float(found[0].split("differ in size by ")[1].split("x")[0])
-    assert 5 < ratio < 10 and sizes[1] / sizes[0] > 4   # centimetres against CMU's units
+    assert 4 < ratio < 6   # centimetres against CMU's units (about 2.54 / 0.45 = 5.6)
+    # the takes of one corpus, whose actors differ in size and whose Hips carry the world
+    # translation under a static joint_Root: no warning
+    takes = sorted((family_files["bandai_namco"].parent).glob("*.bvh"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_source(takes, window=10, cache_dir=tmp_path)

@@ -384,28 +384,41 @@ def _short_files_summary(names: Sequence[str], lengths: Sequence[int], shown: in
     return f"{span} frames long: {listed}{more}"
 
 
-#: files whose rest poses differ in size by more than this factor are in different units
+#: files whose figures differ in size by more than this factor are in different units
 _UNIT_SPREAD = 2.0
 
 
-def _warn_mixed_units(skeletons: Sequence[Skeleton], names: Sequence[str]) -> None:
+def _figure_size(positions: np.ndarray, parents: np.ndarray) -> float:
+    """The summed length of a take's bones (its links of constant length), from up to 50 of its
+    frames: a size that does not change with the pose, nor with a world translation carried by a
+    link (Bandai-Namco's Hips under a static joint_Root)."""
+    from motionzoo.metrics import rigid_links
+
+    frames = positions[:: max(1, len(positions) // 50)]
+    if not len(frames) or len(parents) < 2:
+        return 0.0
+    bones = np.flatnonzero(rigid_links(frames, parents, rtol=1e-2))
+    if not len(bones):
+        return 0.0
+    return float(np.linalg.norm(frames[0, bones] - frames[0, parents[bones]], axis=-1).sum())
+
+
+def _warn_mixed_units(positions: Sequence[np.ndarray], skeletons: Sequence[Skeleton],
+                      names: Sequence[str]) -> None:
     """Warn when the files' figures differ in size by more than :data:`_UNIT_SPREAD` (centimetres
     beside CMU's units, metres beside centimetres): one model then learns every scale at once,
     and a seed of either is far from the skeleton it records."""
-    from motionzoo.bvh.compare import rest_positions
-
-    sizes = np.array([float(np.ptp(rest_positions(sk), axis=0).max()) if sk.n_joints > 1 else 0.0
-                      for sk in skeletons])
+    sizes = np.array([_figure_size(p, np.asarray(sk.parents)) for p, sk in zip(positions, skeletons)])
     sized = np.flatnonzero(sizes > 0)
     if len(sized) < 2:
         return
     small, large = sized[np.argmin(sizes[sized])], sized[np.argmax(sizes[sized])]
     if sizes[large] > _UNIT_SPREAD * sizes[small]:
-        warnings.warn(f"the files' skeletons differ in size by {sizes[large] / sizes[small]:.3g}x "
-                      f"(rest-pose extent {sizes[small]:.4g} in {Path(names[small]).name}, "
+        warnings.warn(f"the files' figures differ in size by {sizes[large] / sizes[small]:.3g}x "
+                      f"(bones {sizes[small]:.4g} long in all in {Path(names[small]).name}, "
                       f"{sizes[large]:.4g} in {Path(names[large]).name}): they are in different "
-                      f"units, and one model would learn every scale at once; train on takes of "
-                      f"one unit, or convert the others' files first", stacklevel=4)
+                      f"units, and one model would learn every scale at once; train on takes of one "
+                      f"unit, or convert the others' files first", stacklevel=4)
 
 
 def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | None = None,
@@ -498,7 +511,8 @@ def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | 
                       for p, s in zip(positions, sel)]
             skeletons = [sk.subset([sk.names[j] for j in s]) for sk, s in zip(skeletons, sel)]
             skeleton = consensus_skeleton(skeletons)
-        _warn_mixed_units(skeletons, names)
+        _warn_mixed_units(positions if sel is None else [p[:, s] for p, s in zip(positions, sel)],
+                          skeletons, names)
         rates = np.array([1.0 / ft if ft > 0 else np.nan for ft in frame_times])
         rate = float(fps) if fps is not None else float(rates[0])
         # every file at one rate: whole ratios keep every k-th frame, others interpolate
