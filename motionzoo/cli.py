@@ -40,6 +40,7 @@ from motionzoo.runs import (
     check_writable,
     data_fingerprint,
     describe_run,
+    held_out_seed,
     load_run,
     overlap_lines,
     read_splits,
@@ -664,10 +665,17 @@ def cmd_generate(args: argparse.Namespace) -> int:
                        "lists them), not both")
     if args.seed is None and args.run is not None and is_preset_dir(args.run):
         args.seed = str(preset_seed(args.run))   # a preset directory continues its own clip too
+    if args.seed is None and args.run is not None and Path(args.run).is_dir():
+        try:   # a run continues a take it held out of training, as a preset its own clip
+            path, first = held_out_seed(args.run)
+        except RunError as error:
+            raise CLIError(f"{error}: pass --seed FILE.bvh") from None
+        args.seed, args.start = str(path), first + args.start
+        print(f"no --seed: continuing {path} from frame {args.start}, held out of {args.run}'s training")
     if args.seed is None:
         if args.preset is None:
-            raise CLIError("--seed FILE.bvh is needed with a run directory or .keras file (a preset "
-                           "continues the clip it ships with when --seed is left out)")
+            raise CLIError("--seed FILE.bvh is needed with a .keras file (a run directory continues "
+                           "a take it held out, a preset the clip it ships with, when --seed is left out)")
         args.seed = str(preset_seed(args.preset))
     if Path(args.seed).is_dir():
         raise CLIError(f"--seed {args.seed}: expected a BVH file, found a directory")
@@ -933,9 +941,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", default=None, metavar="NAME",
                    help="a pretrained preset shipped with motionzoo (motionzoo presets lists them)")
     p.add_argument("--seed", default=None, metavar="FILE.bvh",
-                   help="BVH file the seed window comes from (with --preset, default: the clip the "
-                        "preset ships, a held-out take)")
-    p.add_argument("--start", type=_whole_number(0), default=0, help="first frame of the seed window")
+                   help="BVH file the seed window comes from (default: with --preset the clip the "
+                        "preset ships, with a run directory the first take of its test split; both "
+                        "held out of training)")
+    p.add_argument("--start", type=_whole_number(0), default=0,
+                   help="first frame of the seed window (without --seed: counted from the held-out "
+                        "part's first frame)")
     p.add_argument("--frames", type=_whole_number(1), default=400, help="frames to generate")
     p.add_argument("--out", required=True, help="output file: .bvh, .gif, .mp4 (pip install "
                    "'motionzoo[video]') or .npz")

@@ -304,6 +304,41 @@ def test_generate_seed_that_is_a_directory(trained_run, tmp_path, capsys):
     assert rc == 1 and f"--seed {tmp_path}: expected a BVH file, found a directory" in err
 
 
+def test_generate_without_seed_continues_a_take_the_run_held_out(trained_run, tmp_path, capsys):
+    from motionzoo.runs import read_splits
+
+    test = read_splits(trained_run)["test"]["files"][0]
+    first = test["frames"][0][0]
+    out = tmp_path / "o.npz"
+    assert main(["generate", str(trained_run), "--frames", "4", "--start", "2", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert f"no --seed: continuing {test['file']} from frame {first + 2}" in text
+    # the seed written before the generated frames is that take's frames from there
+    seed_frames = load_run(trained_run).window
+    got = np.load(out)["positions"][:seed_frames]
+    assert np.allclose(got, motionzoo.read_bvh(test["file"]).positions()[first + 2:first + 2 + seed_frames],
+                       atol=1e-3)
+
+
+def test_generate_without_seed_names_the_held_out_files_that_are_gone(trained_run, tmp_path, capsys):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(trained_run, run)
+    record = json.loads((run / "splits.json").read_text())
+    for part in ("test", "val"):
+        for entry in record[part]["files"]:
+            entry["file"] = str(tmp_path / "moved" / Path(entry["file"]).name)
+    (run / "splits.json").write_text(json.dumps(record))
+    rc = main(["generate", str(run), "--frames", "4", "--out", str(tmp_path / "o.bvh")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "no held-out clip to continue; tried " in err and "(no longer there)" in err
+    assert "pass --seed FILE.bvh" in err and not (tmp_path / "o.bvh").exists()
+    keras_file = run / "model.keras"
+    rc = main(["generate", str(keras_file), "--frames", "4", "--out", str(tmp_path / "o.bvh")])
+    assert rc == 1 and "--seed FILE.bvh is needed with a .keras file" in capsys.readouterr().err
+
+
 @pytest.mark.slow
 def test_verbose_2_into_a_file_writes_lines_not_progress_bars(tmp_path, synthetic_paths):
     """``motionzoo train ... --verbose 2 > log``: one line for the files read and one per

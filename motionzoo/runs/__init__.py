@@ -90,6 +90,7 @@ from motionzoo.runs.lock import RunLock
 from motionzoo.runs.plan import (
     SPLIT_FIELDS,
     describe_run,
+    held_out_seed,
     make_splits,
     overlap_lines,
     read_splits,
@@ -101,5 +102,6 @@ __all__ = [
     "BEST_MODEL", "HISTORY", "LAST_MODEL", "LOCK", "METRICS", "NORMALIZER", "PENDING_BEST", "RUN_CONFIG",
     "SKELETON", "SPLITS", "SPLIT_FIELDS", "STATE", "SYNTHETIC_DATA", "Run", "RunError", "RunLock",
     "TrainingDiverged", "TrainingInterrupted", "check_config", "check_writable", "data_fingerprint",
-    "describe_run", "load_run", "make_splits", "overlap_lines", "read_splits", "run_splits", "train_run",
+    "describe_run", "held_out_seed", "load_run", "make_splits", "overlap_lines", "read_splits", "run_splits",
+    "train_run",
 ]

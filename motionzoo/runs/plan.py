@@ -25,6 +25,7 @@ from motionzoo.runs.directory import (
     RUN_CONFIG,
     SPLITS,
     STATE,
+    SYNTHETIC_DATA,
     Run,
     _load_normalizer,
     _read_run_config,
@@ -195,6 +196,45 @@ def read_splits(directory: str | os.PathLike) -> dict:
     plan = _Plan(config, dict(training), source, 0, 0, digests=digests)
     return {**_split_file(plan, {"train": train, "val": val, "test": test}),
             "derived": f"{SPLITS} was not written by this run's training; derived from its data"}
+
+
+def held_out_seed(directory: str | os.PathLike) -> tuple[Path, int]:
+    """A clip the run never trained on, to continue when no seed is given: the first file of
+    its test part (else of its validation part) that is still on disk, unchanged, and the first
+    frame of that part's range in it.
+
+    Args:
+        directory: a run directory (with ``splits.json``, or data it can be derived from).
+
+    Returns:
+        ``(path, start)``: the BVH file and the frame the seed window starts at.
+
+    Raises:
+        RunError: the run holds out no file, or none of them is still there as trained.
+
+    Example:
+        >>> held_out_seed("runs/lstm3")   # doctest: +SKIP
+        (PosixPath('/data/mocap/walk_07.bvh'), 355)
+    """
+    from motionzoo.data.cache import file_digest
+
+    directory = Path(directory)
+    record = read_splits(directory)
+    tried = []
+    for part in ("test", "val"):
+        for entry in (record.get(part) or {}).get("files", []):
+            path = Path(entry["file"])
+            if not path.is_file():   # a synthetic run's data moved with its directory
+                path = directory / SYNTHETIC_DATA / path.name
+            ranges = entry.get("frames") or [[0, None]]
+            if not path.is_file():
+                tried.append(f"{entry['file']} (no longer there)")
+            elif entry.get("digest") and file_digest(path.read_bytes()) != entry["digest"]:
+                tried.append(f"{path} (changed since training)")
+            else:
+                return path, int(ranges[0][0])
+    found = "; tried " + ", ".join(tried[:3]) if tried else ": its test and validation parts name no file"
+    raise RunError(f"{directory}: no held-out clip to continue{found}")
 
 
 def _short_list(names: Sequence[str], most: int = 3) -> str:
