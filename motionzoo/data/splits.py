@@ -87,7 +87,8 @@ def _by_window(order: np.ndarray, fi: np.ndarray, st: np.ndarray, offsets: np.nd
     val_sel = free[len(free) - n_val:] if n_val else free[:0]
     if len(val_sel) < n_val:
         raise ValueError(f"only {len(free)} windows are free of test frames; cannot hold out {n_val} "
-                         "for validation")
+                         f"for validation ({total} frames in all make {n} overlapping windows: give more "
+                         f"or longer takes, or a shorter window)")
     held = np.concatenate([val_sel, test_sel])
     cs_held = _covered(offsets, fi[held], st[held], span, total)
     rest = np.setdiff1d(order, held, assume_unique=True)
@@ -206,8 +207,15 @@ def split(source_or_sequence: Any, *, val: float | int = 500, test: float | int 
     n = fi.shape[0]
     n_val, n_test = _count(val, n, "val"), _count(test, n, "test")
     if n_val + n_test >= n:
+        counts = [v for v in (val, test) if v]
+        if counts and all(isinstance(v, float) and 0 < v < 1 for v in counts):   # fractions already
+            hint = (f"{len(store.arrays)} file(s) of {int(np.sum(store.lengths))} frames make only {n} "
+                    f"windows of {window} frames (step {step}): give more or longer takes, or a "
+                    f"shorter window")
+        else:
+            hint = "use fractions such as val=0.1 for small data"
         raise ValueError(f"val={val} and test={test} take {n_val} + {n_test} of the {n} windows; "
-                         "nothing is left for training (use fractions such as val=0.1 for small data)")
+                         f"nothing is left for training ({hint})")
     rank = _file_rank(len(store.arrays), seed)
     if by == "window":
         order = np.lexsort((st, rank[fi]))  # files in random order, windows by start
