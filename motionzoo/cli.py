@@ -245,6 +245,22 @@ def _writable_dir(path: str | os.PathLike) -> Path:
         raise CLIError(str(error)) from None
 
 
+def _creatable_dir(path: str | os.PathLike) -> Path:
+    """``path``, checked to be a directory that exists and takes files, or that can be created;
+    not created yet, so that a command that fails later leaves nothing behind."""
+    path = Path(path)
+    if path.exists():
+        return _writable_dir(path)
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise CLIError(f"cannot write to directory {path}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CLIError(f"cannot write to directory {path}: {parent} is not writable")
+    return path
+
+
 def _example_skeleton():
     return synthetic_skeleton()
 
@@ -424,19 +440,51 @@ def _needed_joint_map(joint_map: Any, entry: "_Entry", source: Any) -> Any:
     model as the model does: the map would only rename them away (``--joint-map auto`` on
     Bandai-Namco takes for the Bandai-trained presets)."""
     skeleton = getattr(entry.conventions, "skeleton", None)
-    if joint_map is None or skeleton is None:
+    if skeleton is None:
         return joint_map
     from motionzoo.bvh import read_bvh
+    from motionzoo.data.joint_map import map_motion, map_onto
     from motionzoo.data.sources import resolve_paths
 
     paths = resolve_paths(source) or []
-    if paths and set(skeleton.names) <= set(read_bvh(paths[0]).skeleton.names):
+    if not paths:
+        return joint_map
+    motion = read_bvh(paths[0])
+    if set(skeleton.names) <= set(motion.skeleton.names):
         return None
+    if joint_map is None:   # named as another family names them: the known families' map, as generate
+        try:
+            mapped = map_motion(motion, "auto", str(paths[0]))
+        except ValueError:
+            return None
+        if set(skeleton.names) <= set(mapped.skeleton.names):
+            return "auto"
+        # a model of one family's names (CMU's 3ds-Max names), data of another's: through both
+        return map_onto(motion.skeleton.names, skeleton.names)
     return joint_map
 
 
 def _evaluation_files(entries: Sequence[_Entry], data: Sequence[str] | None, joint_map: Any,
                       up: str):
+    try:
+        return _read_evaluation_files(entries, data, joint_map, up)
+    except ValueError as error:   # the joints asked for are the first model's: say so
+        if "joints asked for are not in it" not in str(error):
+            raise
+        name = entries[0].name
+        message = str(error).replace("joints asked for", f"joints of the model {name}")
+        if ": another skeleton" not in message:
+            raise CLIError(message) from None
+        tried = ("also under the known families' names (--joint-map auto, tried)"
+                 if joint_map in (None, "auto") else f"also with --joint-map {joint_map}")
+        raise CLIError(f"{message.split(': another skeleton')[0]}: another skeleton, {tried}. Evaluate "
+                       f"{name} on takes of its own skeleton, rename the files' joints with a map of "
+                       f"your own (--joint-map map.yaml), or train a model on this skeleton (motionzoo "
+                       f"train ENTRY --data FILES)") from None
+
+
+def _read_evaluation_files(entries: Sequence[_Entry], data: Sequence[str] | None, joint_map: Any,
+                           up: str):
     first = entries[0]
     if joint_map is None and first.run is not None:
         joint_map = first.run.training.get("joint_map")
@@ -454,7 +502,7 @@ def _evaluation_files(entries: Sequence[_Entry], data: Sequence[str] | None, joi
             return MotionSequence(source, window=first.window,
                                   step=int(first.run.config["data"].get("step", 100)), shuffle=False,
                                   normalize=False, cm_per_unit=first.run.cm_per_unit,
-                                  joints=_run_joints(first.run), joint_map=joint_map,
+                                  joints=_run_joints(first.run, first.conventions), joint_map=joint_map,
                                   min_shared=_recorded_min_shared(first.run), up_axis=up,
                                   fps=getattr(first.conventions, "fps", None),   # the model's rate
                                   labels=labels)
@@ -473,11 +521,14 @@ def _evaluation_files(entries: Sequence[_Entry], data: Sequence[str] | None, joi
     return test
 
 
-def _run_joints(run: Any) -> Any:
-    """The joints to take from evaluation data: the run's, by name, when it selected some."""
+def _run_joints(run: Any, conventions: Any = None) -> Any:
+    """The joints to take from evaluation data: the run's, by name, when it selected some, in
+    the order the model takes them (its conventions'; ``skeleton.bvh`` lists them in the
+    file's depth-first order, which can differ)."""
     joints = run.training.get("joints")
-    if joints is not None and run.skeleton is not None:
-        return list(run.skeleton.names)
+    skeleton = getattr(conventions, "skeleton", None) or run.skeleton
+    if joints is not None and skeleton is not None:
+        return list(skeleton.names)
     return joints
 
 
@@ -505,7 +556,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     entries = [_Entry(r) for r in args.runs] + [_Entry(p, preset=True) for p in args.preset or []]
     if not entries:
         raise CLIError("nothing to evaluate: pass run directories, .keras files or --preset NAME")
-    out = _writable_dir(args.out)
+    out = _creatable_dir(args.out)   # made when there is something to write
     test = _evaluation_data(entries, args.data, args.joint_map, args.up)
     for entry in entries:
         _check_compatible(entry, 3 * test.n_joints, "the evaluation data")
@@ -525,6 +576,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                        f"frames against the N real frames the takes have") from None
     if overlap:
         report.settings["overlap"] = overlap   # table.md and table.json say so
+    out = _writable_dir(out)
     report.save(out)
     plots.save_figures(report, out)
     print(report.to_markdown())
@@ -654,7 +706,7 @@ def _requested_labels(args: argparse.Namespace, model: Any) -> dict | None:
 
 def cmd_generate(args: argparse.Namespace) -> int:
     out = Path(args.out)
-    _writable_dir(out.parent if str(out.parent) else ".")
+    _creatable_dir(out.parent if str(out.parent) else ".")   # made when the frames are there
     if out.suffix.lower() not in GENERATED_FORMATS:
         raise CLIError(f"--out {out}: expected a {', '.join(GENERATED_FORMATS)} file")
     if out.suffix.lower() == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
@@ -718,6 +770,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         parts = synthesis.generate_chunks(model, seed[None], args.frames, chunk=synthesis.STREAM_CHUNK,
                                           mode=args.mode, **_sampling(args), **control)
         head = [seed[None]] if args.include_seed else []
+        _writable_dir(out.parent if str(out.parent) else ".")
         stream_generated(out, (prepared.to_seed_axes(part[0]) for part in itertools.chain(head, parts)),
                          args.frames + (len(seed) if args.include_seed else 0),
                          seed_frames=len(seed) if args.include_seed else 0,
@@ -733,6 +786,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
                                f"take in memory (without it .bvh and .npz are written in parts)") from None
             raise
         whole = np.concatenate([seed, generated]) if args.include_seed else generated
+        _writable_dir(out.parent if str(out.parent) else ".")
         gif = out.suffix.lower() in plots.VIDEO_FORMATS                # drawn: .gif or .mp4
         save_generated(out, whole if gif else prepared.to_seed_axes(whole),
                        seed_frames=len(seed) if args.include_seed else 0,

@@ -190,9 +190,10 @@ def test_bad_arguments_get_one_clear_line(argv, message, tmp_path, capsys):
 
 def test_generate_refuses_a_seed_with_another_skeleton(trained_run, bvh_dir, tmp_path, capsys):
     rc = main(["generate", str(trained_run), "--seed", str(bvh_dir / "cmu_fairmotion" / "01_01.bvh"),
-               "--frames", "5", "--out", str(tmp_path / "o.bvh")])
+               "--frames", "5", "--out", str(tmp_path / "new" / "o.bvh")])
     err = capsys.readouterr().err
     assert rc == 1 and "different skeleton" in err
+    assert not (tmp_path / "new").exists()   # the folder is made when there is something to write
 
 
 def test_list_shows_every_entry_with_its_parameter_count(capsys):

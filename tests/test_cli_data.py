@@ -162,3 +162,37 @@ def test_evaluate_does_not_rename_data_named_as_the_model_away(bvh_dir, tmp_path
                  "--out", str(out), "--n-frames", "20", "--n-seeds", "2", "--allow-overlap"]) == 0
     table = json.loads((out / "table.json").read_text())
     assert table["settings"]["n_seeds"] == 2 and "lstm3_long_small" in table["table"]
+
+
+def test_evaluate_data_of_another_skeleton_gets_one_line_saying_what_to_do(bvh_dir, tmp_path, capsys):
+    cmu = str(bvh_dir / "cmu_bvh11" / "131_01.bvh")
+    for extra, tried in (([], "also under the known families' names (--joint-map auto, tried)"),
+                         (["--joint-map", "cmu"], "also with --joint-map cmu")):
+        rc = main(["evaluate", "--preset", "lstm3_long_small", "--data", cmu, *extra,
+                   "--out", str(tmp_path / "eval"), "--n-frames", "20", "--n-seeds", "2"])
+        err = capsys.readouterr().err.strip().splitlines()[-1]   # after the licence, once a process
+        assert rc == 1
+        assert err.startswith(f"motionzoo evaluate: error: {cmu}: ")
+        assert "of the 22 joints of the model lstm3_long_small are not in it (joint_Root, " in err
+        assert f"another skeleton, {tried}. Evaluate lstm3_long_small on takes of its own skeleton" in err
+        assert not (tmp_path / "eval").exists()
+
+
+def test_evaluate_renames_data_of_another_naming_onto_the_run_with_the_known_maps(bvh_dir, tmp_path):
+    # a run on CMU takes with 3ds-Max names, scored on a take with MotionBuilder names: the known
+    # families' map gives the run's joints (before: their joints were 'not found')
+    run = tmp_path / "run"
+    folder = bvh_dir / "cmu_bvh11"
+    assert main(["train", "lstm1_small", "--data", str(folder / "131_01.bvh"), str(folder / "131_03.bvh"),
+                 "--out", str(run), "--epochs", "1", "--quality-seeds", "0", "--verbose", "0",
+                 "units=8", "window=30", "step=15"]) == 0
+    out = tmp_path / "eval"
+    assert main(["evaluate", str(run), "--data", str(bvh_dir / "cmu_fairmotion" / "01_01.bvh"),
+                 "--out", str(out), "--n-frames", "20", "--n-seeds", "2"]) == 0
+    table = json.loads((out / "table.json").read_text())
+    assert table["settings"]["n_seeds"] == 2 and np.isfinite(table["table"]["lstm1_small"]["IJV_avg"])
+    # and continues such a take (written under the names the model knows, as with --joint-map)
+    gen = tmp_path / "gen.bvh"
+    assert main(["generate", str(run), "--seed", str(bvh_dir / "cmu_fairmotion" / "01_01.bvh"),
+                 "--frames", "3", "--out", str(gen)]) == 0
+    assert read_bvh(gen).n_frames == 30 + 3

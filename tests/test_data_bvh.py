@@ -71,8 +71,34 @@ def test_mixed_skeletons_raise_naming_files_and_first_difference(bvh_dir, cmu131
     batch = np.concatenate([ds[i][0] for i in range(len(ds))])
     expected = full.positions()[s[k]:s[k] + 100, idx].astype(np.float32).reshape(100, -1)
     np.testing.assert_array_equal(batch[k], expected)
-    with pytest.raises(ValueError, match="not found"):
+    with pytest.raises(ValueError, match=r"131_01.bvh: 1 of the 2 joints asked for are not in it "
+                                         r"\(NoSuchJoint\); it has 31 joints \(Hips, LHipJoint, "
+                                         r"LeftHip, LeftKnee, LeftAnkle, ... \(26 more\)\)$"):
         MotionSequence([cmu131[0]], window=100, joints=["Hips", "NoSuchJoint"], cache_dir=tmp_path)
+    with pytest.raises(ValueError, match=r"3 of the 4 joints asked for are not in it .*: another "
+                                         r"skeleton. Ask for joints it has, or rename the file's joints"):
+        MotionSequence([cmu131[0]], window=100, joints=["Hips", "Spine", "Hand_L", "Hand_R"],
+                       cache_dir=tmp_path)
+
+
+@pytest.mark.parametrize("asked, kept, parents", [
+    # parents before children: the order asked for (a model's conventions), which the columns follow
+    (["Hips", "lowerback", "LHipJoint", "LeftHip"], ["Hips", "lowerback", "LHipJoint", "LeftHip"],
+     [None, "Hips", "Hips", "LHipJoint"]),
+    # a child before its parent: the file's order
+    (["LeftHip", "lowerback", "Hips", "LHipJoint"], ["Hips", "LHipJoint", "LeftHip", "lowerback"],
+     [None, "Hips", "LHipJoint", "Hips"]),
+])
+def test_joints_asked_for_come_in_one_order_in_names_and_columns(cmu131, tmp_path, asked, kept, parents):
+    ds = MotionSequence([cmu131[0]], window=100, step=100, shuffle=False, normalize=False,
+                        joints=asked, cache_dir=tmp_path)
+    assert ds.joint_names == kept and list(ds.skeleton.names) == kept
+    assert [None if p < 0 else kept[p] for p in ds.parents] == parents
+    full = read_bvh(cmu131[0])
+    idx = [full.skeleton.index(n) for n in kept]
+    _, s = ds.index
+    expected = full.positions()[s[0]:s[0] + 100, idx].astype(np.float32).reshape(100, -1)
+    np.testing.assert_array_equal(ds[0][0][0], expected)
 
 
 def test_short_files_are_skipped_with_a_warning_naming_them(bvh_dir, tmp_path):

@@ -72,13 +72,14 @@ def test_fractions_counts_and_by_file():
     assert val.n_windows >= 10 and test.n_windows >= 10
     assert train.n_windows + val.n_windows + test.n_windows == n_all  # nothing dropped by file
     assert split(arrs, val=0, test=5, window=20, step=10)[1] is None
-    with pytest.raises(ValueError, match=r"nothing is left for training \(use fractions such as val=0.1"):
+    with pytest.raises(ValueError, match=r"nothing is left for training \(use fractions such as "
+                                         r"val=0.1"):
         split(arrs, val=500, test=500, window=20, step=10)
     # fractions already: the hint is the data's size, not fractions
     short = [a[:25] for a in arrs[:1]]
     with pytest.raises(ValueError, match=r"of the 3 windows; nothing is left for training \(1 "
-                                         r"file\(s\) of 25 frames make only 3 windows of 20 frames \(step 2\): "
-                                         r"give more or longer takes, or a shorter window\)"):
+                                         r"file\(s\) of 25 frames make only 3 windows of 20 frames "
+                                         r"\(step 2\): give more or longer takes, or a shorter window\)"):
         split(short, val=0.5, test=0.5, window=20, step=2)
     with pytest.raises(ValueError, match=r"only 0 windows are free of test frames; cannot hold out 1 for "
                                          r"validation \(25 frames in all make 3 overlapping windows"):

@@ -425,3 +425,29 @@ def test_a_report_built_by_hand_goes_through_the_writers_and_back(tmp_path):
     assert np.isnan(fields["table"][GROUND_TRUTH]["Energy_std"])      # null in JSON, NaN again
     back = EvaluationReport(**fields)
     assert back.to_json() == rep.to_json() and back.to_csv() == rep.to_csv()
+
+
+def test_evaluate_models_refuses_test_data_of_other_joints_than_the_model(bvh_dir):
+    import motionzoo
+    from motionzoo.data import MotionSequence
+
+    model = motionzoo.load("lstm3_long_small")
+    cmu = MotionSequence(bvh_dir / "cmu_bvh11" / "131_01.bvh", window=60, step=60, normalize=False)
+    with pytest.raises(ValueError, match=r"^evaluate_models: model 'p' takes 22 joints \(joint_Root, Hips, "
+                                         r".*\); the test data have 31 \(Hips, LHipJoint, .*\): 18 of the "
+                                         r"model's are not in them \(joint_Root, Spine, .*another skeleton"):
+        evaluate_models({"p": model}, cmu, n_frames=10, n_seeds=2, verbose=0)
+    # the model's joints in another order (parents still first): the frames would be other joints
+    names = list(model.conventions.skeleton.names)
+    legs = [n for n in names if n.endswith("_L") and "Leg" in n or n in ("Foot_L", "Toes_L")]
+    reordered = [n for n in names if n not in legs] + legs
+    take = bvh_dir / "bandai_namco_dataset1" / "dataset-1_walk_normal_001.bvh"
+    data = MotionSequence(take, window=60, step=60, normalize=False, joints=reordered)
+    assert data.joint_names == reordered != names
+    with pytest.raises(ValueError, match=r"the same joints in another order or with more; read them with "
+                                         r"the model's joints, MotionSequence\(files, joints=model.conventions"):
+        evaluate_models({"p": model}, data, n_frames=10, n_seeds=2, verbose=0)
+    # in the model's order they are scored
+    data = MotionSequence(take, window=60, step=60, normalize=False, joints=names)
+    report = evaluate_models({"p": model}, data, n_frames=10, n_seeds=2, verbose=0)
+    assert np.isfinite(report.table["p"]["IJV_avg"])

@@ -13,6 +13,7 @@ from motionzoo.data.joint_map import (
     JointMapError,
     builtin_joint_maps,
     canonical_joint_names,
+    map_onto,
     resolve_joint_map,
 )
 from motionzoo.data.sources import load_source
@@ -192,3 +193,22 @@ def test_files_in_different_units_warn_naming_both(family_files, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         load_source(takes, window=10, cache_dir=tmp_path)
+
+
+def test_map_onto_renames_one_cmu_naming_onto_the_other_and_refuses_other_rigs(family_files):
+    biped = read_bvh(family_files["cmu_biped"]).skeleton
+    builder = read_bvh(family_files["cmu_motionbuilder"]).skeleton
+    onto = map_onto(builder.names, biped.names)
+    assert sorted(onto.values()) == sorted(biped.names) and len(onto) == 31
+    # the same joint, named each way: the thigh, the upper arm and the clavicle
+    assert (onto["LeftUpLeg"], onto["LeftArm"], onto["LeftShoulder"]) == ("LeftHip", "LeftShoulder",
+                                                                          "LeftCollar")
+    # renamed, the hierarchy is the other file's, joint for joint
+    def parent(sk, name):
+        p = sk.parents[sk.index(name)]
+        return None if p < 0 else sk.names[p]
+
+    assert all(onto.get(parent(builder, n)) == parent(biped, onto[n]) for n in builder.names)
+    # another rig: the Bandai-Namco skeleton gives no CMU finger joints; the 19-joint one no toes
+    assert map_onto(read_bvh(family_files["bandai_namco"]).skeleton.names, biped.names) is None
+    assert map_onto(read_bvh(family_files["mocapbank"]).skeleton.names, biped.names) is None

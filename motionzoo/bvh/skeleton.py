@@ -174,22 +174,33 @@ class Skeleton:
         lengths[self.parents < 0] = 0.0
         return lengths
 
-    def subset(self, names: Iterable[str]) -> "Skeleton":
+    def subset(self, names: Iterable[str], *, keep_order: bool = False) -> "Skeleton":
         """The skeleton restricted to some joints, e.g. to drop fingers.
 
-        Joints keep their file order. A kept joint whose parent is dropped is attached to
-        its nearest kept ancestor, with the offsets along the dropped chain summed (exact in
-        the rest pose; under motion the dropped joints' rotations are lost, so subset whole
-        branches, such as all fingers, when positions must stay exact). End sites of kept
-        joints are kept.
+        Joints keep their file order (or the order of ``names`` with ``keep_order``). A kept
+        joint whose parent is dropped is attached to its nearest kept ancestor, with the offsets
+        along the dropped chain summed (exact in the rest pose; under motion the dropped joints'
+        rotations are lost, so subset whole branches, such as all fingers, when positions must
+        stay exact). End sites of kept joints are kept.
 
         Args:
             names: joint names to keep (any order); unknown names raise KeyError.
+            keep_order: list the joints in the order of ``names`` (the order of position
+                columns taken in that order); every parent must come before its children there,
+                else ValueError.
 
         Returns:
             a new Skeleton.
+
+        Example:
+            >>> sk = Skeleton(["a", "b", "c"], [-1, 0, 0], np.zeros((3, 3)), [[]] * 3)
+            >>> sk.subset(["c", "a"]).names, sk.subset(["a", "c", "b"], keep_order=True).names
+            (['a', 'c'], ['a', 'c', 'b'])
         """
-        keep = sorted({self.index(n) for n in names})
+        if keep_order:
+            keep = list(dict.fromkeys(self.index(n) for n in names))
+        else:
+            keep = sorted({self.index(n) for n in names})
         keep_set = set(keep)
         new_index = {old: new for new, old in enumerate(keep)}
         parents, offsets = [], []

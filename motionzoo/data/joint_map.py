@@ -271,6 +271,33 @@ def resolve_joint_map(spec: Any) -> JointMap | None:
                         f"joint names; got {type(spec).__name__}")
 
 
+def map_onto(names: Sequence[str], target: Sequence[str]) -> dict[str, str] | None:
+    """A map ``{name: target name}`` that renames joints of one naming family onto another's
+    (CMU's MotionBuilder names onto a model trained on its 3ds-Max names), through the known
+    families' names (``"auto"``); None when it does not give every name of ``target``.
+
+    Args:
+        names: the joints to rename (a seed's or a file's, in file order).
+        target: the joint names wanted (a model's).
+
+    Example:
+        >>> map_onto(["Hips", "LeftUpLeg", "LeftLeg"], ["Hips", "LeftHip", "LeftKnee"])
+        {'Hips': 'Hips', 'LeftUpLeg': 'LeftHip', 'LeftLeg': 'LeftKnee'}
+        >>> map_onto(["Hips", "Spine"], ["Hips", "LeftHip"]) is None
+        True
+    """
+    auto = resolve_joint_map(AUTO)
+    try:
+        ours, _ = auto.rename(names)
+        theirs, _ = auto.rename(target)
+    except JointMapError:
+        return None
+    back = dict(zip(theirs, target))
+    if len(back) < len(target) or not set(back) <= set(ours):
+        return None
+    return {old: back[new] for old, new in zip(names, ours) if new in back}
+
+
 def map_motion(motion: Any, joint_map: Any, where: str = "") -> Any:
     """A :class:`motionzoo.Motion` whose skeleton has the joint names ``joint_map`` gives
     (the same channels; ``motion`` itself when nothing changes), e.g. a seed for a model

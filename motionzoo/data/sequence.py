@@ -81,7 +81,9 @@ class MotionSequence(keras.utils.PyDataset):
             stand along; files standing along another are turned to it, with a warning; ``"y"``
             without a skeleton), or ``"y"``, ``"z"``, ``"x"`` to say it.
         joints: None, ``"shared"`` (joints all files share by name; warns with the joints it
-            drops per file) or a list of names.
+            drops per file, in the first file's order) or a list of names (in that order
+            where every parent comes before its children in it, e.g. a model's
+            ``conventions.skeleton.names``; else in the first file's order).
         joint_map: rename each file's joints first, onto one set of names: ``"auto"``, a
             built-in family (``"cmu"``, ``"mixamo"``, ``"bandai_namco"``, ``"lafan1"``), a
             YAML file or a dict of ``old name: new name`` (see :mod:`motionzoo.data.joint_map`).

@@ -271,8 +271,8 @@ def _short_list(items: Sequence[str], head: int = 3, tail: int = 1) -> str:
     items = [str(i) for i in items]
     if len(items) <= head + tail + 1:
         return ", ".join(items)
-    return (", ".join(items[:head]) + f", ... ({len(items) - head - tail} more), "
-            + ", ".join(items[len(items) - tail:]))
+    rest = ", " + ", ".join(items[len(items) - tail:]) if tail else ""
+    return ", ".join(items[:head]) + f", ... ({len(items) - head - tail} more)" + rest
 
 
 def _parent_names(sk: Any) -> dict[str, str | None]:
@@ -351,12 +351,26 @@ def _select_joints(skeletons: list[Any], names: list[str], joints: Any, min_shar
         wanted = list(joints)
         if not wanted:
             raise ValueError("joints=[] selects no joints")
+        wanted = list(dict.fromkeys(wanted))
     out = []
     for i, sk in enumerate(skeletons):
         lookup = {n: j for j, n in enumerate(sk.names)}
         missing = [n for n in wanted if n not in lookup]
         if missing:
-            raise ValueError(f"{names[i]}: joint(s) {missing} not found; it has {list(sk.names)}")
+            other = len(missing) > len(wanted) // 2   # most of them: another skeleton, not a typo
+            raise ValueError(
+                f"{names[i]}: {len(missing)} of the {len(wanted)} joints asked for are not in it "
+                f"({_short_list(missing, 5, 0)}); it has {len(sk.names)} joints "
+                f"({_short_list(sk.names, 5, 0)})"
+                + (f": another skeleton. Ask for joints it has, or rename the file's joints first: "
+                   f"{_MAP_HINT}, or a map of your own" if other else ""))
+    try:   # the columns come in the order asked for (a model's): parents before children there
+        skeletons[0].subset(wanted, keep_order=True)
+    except ValueError:   # a child before its parent: the first file's order
+        chosen = set(wanted)
+        wanted = [n for n in skeletons[0].names if n in chosen]
+    for sk in skeletons:
+        lookup = {n: j for j, n in enumerate(sk.names)}
         out.append([lookup[n] for n in wanted])
     # the reduced hierarchies must agree too (by name: files may list the joints in other orders)
     ref = _parent_names(skeletons[0].subset(wanted))
@@ -484,7 +498,7 @@ def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | 
             sel = _select_joints([skeleton], names[:1], joints)[0]  # type: ignore[index]
             cols = (3 * np.asarray(sel)[:, None] + np.arange(3)).reshape(-1)
             arrays = [np.ascontiguousarray(a[:, cols]) for a in arrays]
-            skeleton = skeleton.subset([skeleton.names[j] for j in sel])
+            skeleton = skeleton.subset([skeleton.names[j] for j in sel], keep_order=True)
         rate = float(fps) if fps is not None else 120.0
         if not (np.isfinite(rate) and rate > 0):
             raise ValueError(f"fps must be a positive number of frames per second; got {fps!r}")
@@ -509,7 +523,8 @@ def load_source(source: Any, *, window: int, skeleton: Any = None, fps: float | 
         else:
             arrays = [np.ascontiguousarray(to_features(p[:, s]))
                       for p, s in zip(positions, sel)]
-            skeletons = [sk.subset([sk.names[j] for j in s]) for sk, s in zip(skeletons, sel)]
+            skeletons = [sk.subset([sk.names[j] for j in s], keep_order=True)
+                         for sk, s in zip(skeletons, sel)]
             skeleton = consensus_skeleton(skeletons)
         _warn_mixed_units(positions if sel is None else [p[:, s] for p, s in zip(positions, sel)],
                           skeletons, names)

@@ -47,6 +47,27 @@ def _unpack_entry(entry: Any, normalizer: Any, representation: Any,
     return entry, normalizer, representation
 
 
+def _check_skeleton(name: str, model: Any, joint_names: Sequence[str] | None) -> None:
+    """Refuse test data whose joints are not the model's, by name and order (a model that
+    carries its skeleton): its frames would be read as other joints, or fail in its layers."""
+    conv = getattr(model, "conventions", None)
+    skeleton = getattr(conv, "skeleton", None)
+    if skeleton is None or joint_names is None or list(skeleton.names) == list(joint_names):
+        return
+    from motionzoo.data.sources import _short_list
+
+    names = list(skeleton.names)
+    missing = [n for n in names if n not in joint_names]
+    found = (f"{len(missing)} of the model's are not in them ({_short_list(missing, 5, 0)}): another "
+             f"skeleton. Evaluate it on takes of its own skeleton" if missing else
+             "the same joints in another order or with more")
+    raise ValueError(
+        f"evaluate_models: model {name!r} takes {len(names)} joints ({_short_list(names, 5, 0)}); the "
+        f"test data have {len(joint_names)} ({_short_list(joint_names, 5, 0)}): {found}; read them "
+        f"with the model's joints, MotionSequence(files, joints=model.conventions.skeleton.names"
+        f"{', joint_map=...' if missing else ''})")
+
+
 def evaluate_models(
     models: Mapping[str, Any],
     test_data: Any,
@@ -185,6 +206,7 @@ def evaluate_models(
         # frame representation (e.g. one per run); else the test data's.
         model, model_normalizer, representation = _unpack_entry(
             entry, data.normalizer, getattr(test_data, "representation_", None), normalizer)
+        _check_skeleton(str(name), model, data.joint_names)
         with warnings.catch_warnings():   # a tuple's deprecation was said once, above
             if isinstance(entry, tuple):
                 warnings.simplefilter("ignore", DeprecationWarning)
