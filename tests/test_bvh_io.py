@@ -248,3 +248,24 @@ def test_very_deep_hierarchies_are_written_without_recursion(tmp_path):
     np.testing.assert_allclose(read_bvh(tmp_path / "deep_ik.bvh").positions(), motion.positions(),
                                atol=1e-3)
     assert out.n_frames == 2
+
+
+def test_a_slice_of_a_motion_is_those_frames_and_seeds_generation_from_there(bvh_dir):
+    from motionzoo.synthesis import prepare_seed
+
+    take = bvh_dir / "bandai_namco_dataset1" / "dataset-1_walk_normal_001.bvh"
+    motion = read_bvh(take)
+    clip = motion[30:120]
+    assert len(clip) == 90 and clip.skeleton is motion.skeleton
+    np.testing.assert_array_equal(clip.positions(), motion.positions()[30:120])
+    cmu = read_bvh(bvh_dir / "cmu_fairmotion" / "01_01.bvh")
+    assert cmu[::4].fps == pytest.approx(cmu.fps / 4) and len(cmu[::4]) == -(-len(cmu) // 4)
+    np.testing.assert_array_equal(cmu[::4].positions(), cmu.positions()[::4])
+    with pytest.raises(TypeError, match=r"takes a slice of frames \(motion\[120:360\]\), found int"):
+        motion[3]
+    with pytest.raises(ValueError, match="the step must be a positive whole number of frames, found -1"):
+        motion[::-1]
+    # a clip as the seed: the window the file gives from frame 30
+    model = motionzoo.load("lstm3_long_small")
+    np.testing.assert_array_equal(prepare_seed(model, clip).frames,
+                                  prepare_seed(model, take, start=30).frames)

@@ -445,7 +445,8 @@ def test_evaluate_models_refuses_test_data_of_other_joints_than_the_model(bvh_di
     data = MotionSequence(take, window=60, step=60, normalize=False, joints=reordered)
     assert data.joint_names == reordered != names
     with pytest.raises(ValueError, match=r"the same joints in another order or with more; read them with "
-                                         r"the model's joints, MotionSequence\(files, joints=model.conventions"):
+                                         r"the model's joints, MotionSequence\(files, "
+                                         r"joints=model.conventions"):
         evaluate_models({"p": model}, data, n_frames=10, n_seeds=2, verbose=0)
     # in the model's order they are scored
     data = MotionSequence(take, window=60, step=60, normalize=False, joints=names)

@@ -95,6 +95,29 @@ class Motion:
                       self.channels[:, sk.channel_columns(keep)], self.frame_time,
                       position_channels=self.position_channels)
 
+    def __len__(self) -> int:
+        return self.n_frames
+
+    def __getitem__(self, frames: slice) -> "Motion":
+        """Some frames of the motion, e.g. a seed clip: ``motion[120:360]``; a step keeps every
+        k-th frame at k times the frame time (``motion[::4]``: 120 fps to 30).
+
+        Example:
+            >>> sk = Skeleton(["root"], [-1], [[0, 0, 0]], [("Xposition", "Yposition", "Zposition")])
+            >>> m = Motion(sk, np.arange(30.0).reshape(10, 3), 1 / 120)
+            >>> m[2:8], round(m[::4].fps, 6), m[::4].channels[:, 0].tolist()
+            (Motion(n_frames=6, fps=120, n_joints=1, n_channels=3), 30.0, [0.0, 12.0, 24.0])
+        """
+        if not isinstance(frames, slice):
+            raise TypeError(f"Motion[...] takes a slice of frames (motion[120:360]), found "
+                            f"{type(frames).__name__}; positions()[i] gives one frame's joints")
+        step = 1 if frames.step is None else int(frames.step)
+        if step <= 0:
+            raise ValueError(f"Motion[...]: the step must be a positive whole number of frames, "
+                             f"found {frames.step}")
+        return Motion(self.skeleton, self.channels[frames], self.frame_time * step,
+                      position_channels=self.position_channels)
+
     def __repr__(self) -> str:
         return (f"Motion(n_frames={self.n_frames}, fps={self.fps:.6g}, "
                 f"n_joints={self.skeleton.n_joints}, n_channels={self.skeleton.n_channels})")
