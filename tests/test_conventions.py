@@ -6,6 +6,8 @@ error for a BVH / Motion seed, never a backend shape error or output in normalis
 """
 from __future__ import annotations
 
+import warnings
+
 import keras
 import numpy as np
 import pytest
@@ -161,6 +163,31 @@ def test_fit_refuses_a_sequence_of_other_targets(name, data, found, want, reques
             f"targets={want!r})); or all three parts as the entry {name!r} makes them (window "
             f"{window}, targets {targets!r}, ...): "
             f"motionzoo.runs.make_splits(motionzoo.model_config({name!r}), paths)")
+
+
+def test_fine_tuning_on_data_of_another_normaliser_warns_and_the_models_own_does_not(corpus, tmp_path):
+    paths = corpus[0]
+    first = motionzoo.MotionSequence(paths[:1], **DATA)
+    keras.utils.set_random_seed(0)
+    model = motionzoo.build("lstm3_small", dataset=first, **TINY)
+    other = motionzoo.MotionSequence(paths[1:], **DATA)   # its own normaliser, fitted on the other take
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # fresh weights: another normaliser is no loss to them
+        model.fit(other, epochs=1, verbose=0)
+    assert model.conventions.normalizer is other.normalizer
+    model.save(tmp_path / "m.keras")
+    trained = motionzoo.load(tmp_path / "m.keras")
+    with pytest.warns(UserWarning, match=r"^MotionModel.fit: the model's weights were trained on data "
+                                         r"scaled by its own normaliser .* To fine-tune, make the data "
+                                         r"with the model's: motionzoo.runs.make_splits\(config, paths, "
+                                         r"normalizer=model.conventions.normalizer\)"):
+        trained.fit(first, epochs=1, verbose=0)
+    assert trained.conventions.normalizer is first.normalizer   # the model takes the data's
+    again = motionzoo.load(tmp_path / "m.keras")
+    same = motionzoo.MotionSequence(paths[:1], normalizer=again.conventions.normalizer, **DATA)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again.fit(same, epochs=1, verbose=0)
 
 
 # ------------------------------------------------------------------ generating from a BVH path

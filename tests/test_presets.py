@@ -191,10 +191,11 @@ def test_cli_generate_with_a_preset_needs_no_data(tmp_path, capsys):
     assert main(["generate", "--preset", PRESET, "--frames", "20", "--out", str(target)]) == 0
     assert "seed.bvh" in capsys.readouterr().out
     assert np.load(target)["positions"].shape[0] == 60 + 20   # the seed clip, then 20 new frames
-    # a run directory or .keras file has no clip of its own
+    # a folder that is no run has no held-out take to continue
     assert main(["generate", str(tmp_path), "--frames", "5", "--out", str(target)]) == 1
     err = capsys.readouterr().err
-    assert "--seed FILE.bvh is needed" in err and len(err.strip().splitlines()) == 1
+    assert f"{tmp_path} is not a complete motionzoo run: pass --seed FILE.bvh" in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_cli_the_conditioned_preset_takes_labels_with_no_data(tmp_path, capsys):

@@ -7,9 +7,11 @@ instead of re-running the window.
 """
 from __future__ import annotations
 
+import warnings
 from typing import Any, Sequence
 
 import keras
+import numpy as np
 
 from motionzoo.models.conditioning import LabelConditioning, split_inputs
 from motionzoo.models.heads import DistributionHead, GaussianHead
@@ -118,6 +120,9 @@ class MotionModel(keras.Model):
                              f"predictions back at every step; it needs recurrent layers and "
                              f"output_mode='sequence', found output_mode={output_mode!r}")
         self.conventions = conventions
+        # conventions given here come with the weights trained under them (a saved model, a
+        # preset); build(dataset=) attaches them to fresh weights afterwards
+        object.__setattr__(self, "_trained_under_conventions", conventions is not None)
         self.conditioning = LabelConditioning.resolve(conditioning)
         if self.conditioning is not None and not self.recurrent_layers:
             raise ValueError("MotionModel: label conditioning feeds the labels' embeddings to the "
@@ -180,13 +185,36 @@ class MotionModel(keras.Model):
             if isinstance(data, MotionSequence):
                 self._check_targets(data, where)
         if isinstance(x, MotionSequence):
+            self._warn_other_normalizer(x)
             self.conventions = Conventions.from_dataset(x, self.zoo_config)
+            object.__setattr__(self, "_trained_under_conventions", True)
             if self.conditioning is not None:
                 x = self.label_inputs(x, "fit")
                 self.conditioning.fit_poses(x)   # the neutral pose per label, for seed=None
         if self.conditioning is not None and isinstance(kwargs.get("validation_data"), MotionSequence):
             kwargs["validation_data"] = self.label_inputs(kwargs["validation_data"], "fit: validation_data")
         return super().fit(x, y, *args, **kwargs)
+
+    def _warn_other_normalizer(self, sequence: Any) -> None:
+        """Fine-tuning trained weights on data scaled by another normaliser (one fitted on the new
+        files) changes every input they see: say so, and how to keep the model's."""
+        old = getattr(self.conventions, "normalizer", None)
+        new = getattr(sequence, "normalizer", None)
+        trained = getattr(self, "_trained_under_conventions", False) or hasattr(self, "preset_card")
+        if not trained or old is None or new is None \
+                or new is old or not (old.fitted and new.fitted):
+            return
+        if old.mean_.shape == new.mean_.shape and np.allclose(old.mean_, new.mean_) \
+                and np.allclose(old.scale_, new.scale_):
+            return
+        warnings.warn(
+            f"{type(self).__name__}.fit: the model's weights were trained on data scaled by its own "
+            f"normaliser (model.conventions.normalizer), and this MotionSequence is scaled by another "
+            f"(fitted on its files), so the trained weights see other inputs and the model takes the "
+            f"new normaliser. To fine-tune, make the data with the model's: "
+            f"motionzoo.runs.make_splits(config, paths, normalizer=model.conventions.normalizer) or "
+            f"MotionSequence(..., normalizer=model.conventions.normalizer); to train afresh, build a "
+            f"new model", UserWarning, stacklevel=3)
 
     def _check_targets(self, sequence: Any, where: str) -> None:
         """Refuse a MotionSequence whose targets this model does not predict, before Keras
