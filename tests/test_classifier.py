@@ -142,10 +142,15 @@ def test_clear_errors(clf, train, files, bvh_dir):
                                          "60-frame windows"):
         classify(clf, positions[:59])
     cmu = bvh_dir / "cmu_bvh11" / "131_01.bvh"      # another rig: it lacks the classifier's joints
-    with pytest.raises(ValueError, match=rf"classify: seed {cmu} has a different skeleton from the "
-                                         r"model's: it lacks joints \['joint_Root', 'Spine'"):
+    with pytest.raises(ValueError) as caught:
         classify(clf, cmu)
-    with pytest.raises(ValueError, match="classify: seed .*missing.bvh: the BVH file does not exist"):
+    text = str(caught.value)
+    assert text.startswith(f"classify: take {cmu} has a different skeleton from the classifier's: it "
+                           f"lacks joints ['joint_Root', 'Spine'")
+    assert "(classifier: 22 joints, take: 31)" in text and "Seed the model" not in text
+    assert text.endswith("or train a classifier on this skeleton "
+                         "(motionzoo.models.classifier.fit_classifier)")
+    with pytest.raises(ValueError, match="classify: take .*missing.bvh: the BVH file does not exist"):
         classify(clf, str(bvh_dir / "missing.bvh"))
     bare = build("classifier_gru", input_dim=66, units=4, layers=1)
     with pytest.raises(ConventionsError, match="classify: the classifier does not carry its conventions"):

@@ -499,8 +499,17 @@ def _motion_frames(classifier: MotionClassifier, source: Any) -> np.ndarray:
         text = str(err)
         if not text.startswith("generate: "):
             raise
+        text = "classify: " + text[len("generate: "):].replace("seed ", "take ", 1)
+        if "different skeleton" in text:   # the reader's advice is about seeding a generator
+            text = text.split(". Seed the model with")[0]
+            text = text.replace("(model: ", "(classifier: ").replace(", seed: ", ", take: ")
+            text = text.replace("from the model's", "from the classifier's")
+            text += (". Classify takes of its own skeleton (its training data's), rename the take's "
+                     "joints with a map of your own (motionzoo.data.joint_map.map_motion(take, "
+                     "{'old': 'new', ...})), or train a classifier on this skeleton "
+                     "(motionzoo.models.classifier.fit_classifier)")
         try:
-            again = type(err)("classify: " + text[len("generate: "):])
+            again = type(err)(text)
         except Exception:   # noqa: BLE001 - an error class that takes other arguments
             raise err from None
         raise again from None
