@@ -657,6 +657,28 @@ def _mapped_seed(args: argparse.Namespace, model_names: Sequence[str] | None = N
     return args.seed if mapped is motion else mapped   # the path: messages name the file
 
 
+def _retargeted_seed(args: argparse.Namespace, model: Any) -> Any:
+    """--seed carried over to the model's skeleton by bone directions (--retarget); the shape of
+    its pelvis and shoulders from a take of the model's own rig (a preset's clip, a run's
+    held-out take)."""
+    from motionzoo.bvh import read_bvh
+    from motionzoo.data.retarget import RetargetError, retarget
+
+    reference = None
+    if args.run is not None and Path(args.run).is_dir() and not is_preset_dir(args.run):
+        try:
+            take = read_bvh(held_out_seed(args.run)[0])
+            if list(take.skeleton.names) == list(model.conventions.skeleton.names):
+                reference = take
+        except (RunError, BVHError, OSError):   # no take of the run's rig at hand: directions only
+            reference = None
+    try:
+        return retarget(read_bvh(args.seed), model, up_axis=args.up, reference=reference,
+                        where=args.seed)
+    except RetargetError as error:
+        raise CLIError(f"--retarget: {str(error).removeprefix('retarget: ')}") from None
+
+
 def _root_path(text: str | None) -> Any:
     """--path: the waypoints, parsed and checked (units included), or None."""
     from motionzoo.control import PathError, parse_path
@@ -746,7 +768,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
             warnings.simplefilter("always")
             try:
                 names = conv.skeleton.names if conv.skeleton is not None else None
-                prepared = prepare_seed(model, _mapped_seed(args, names), start=args.start, up_axis=args.up)
+                seed, up = _mapped_seed(args, names), args.up
+                if args.retarget:
+                    seed, up = _retargeted_seed(args, model), conv.up_axis or "y"
+                prepared = prepare_seed(model, seed, start=args.start, up_axis=up)
             finally:
                 kept = list(said)
         for w in kept:
@@ -1024,6 +1049,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the seed's up axis (default auto: detected from its skeleton; Blender "
                         "writes z)")
     _add_joint_map(p, " for the seed (default: the run's map)")
+    p.add_argument("--retarget", action="store_true",
+                   help="carry a seed of another rig (CMU, Mixamo, LAFAN1) over to the model's "
+                        "skeleton by bone directions, so a preset continues it; written on the "
+                        "model's skeleton (motionzoo.data.retarget)")
     p.add_argument("--no-seed", dest="include_seed", action="store_false",
                    help="write only the generated frames (default: seed, then generated)")
     p.set_defaults(func=cmd_generate)

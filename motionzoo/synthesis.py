@@ -740,15 +740,20 @@ def prepare_seed(model: Any, seed: Any, *, start: int = 0, up_axis: str = "auto"
                 motion, names = mapped, list(mapped.skeleton.names)
                 missing = []
         if missing:
+            from motionzoo.data.retarget import can_retarget
+
+            carry = (" carry the seed over to the model's skeleton by bone directions "
+                     "(motionzoo.data.retarget.retarget(seed, model), --retarget),"
+                     if can_retarget(motion.skeleton.names, skeleton) else "")
             raise ValueError(
                 f"generate: {label} has a different skeleton from the model's: it lacks joints "
                 f"{missing[:5]}{' ...' if len(missing) > 5 else ''} (model: {skeleton.n_joints} "
                 f"joints, seed: {motion.skeleton.n_joints}), also under the known families' names "
                 f"(--joint-map auto, tried). Seed the model with a take of its own skeleton (a "
-                f"preset's: motionzoo.presets.preset_seed(name)), rename the seed's joints with a "
-                f"map of your own (motionzoo.data.joint_map.map_motion(seed, {{'old': 'new', ...}}), "
-                f"--joint-map map.yaml), or train a model on this skeleton (motionzoo train ENTRY "
-                f"--data FILES)")
+                f"preset's: motionzoo.presets.preset_seed(name)),{carry} rename the seed's joints "
+                f"with a map of your own (motionzoo.data.joint_map.map_motion(seed, {{'old': 'new', "
+                f"...}}), --joint-map map.yaml), or train a model on this skeleton (motionzoo train "
+                f"ENTRY --data FILES)")
         positions = positions[:, [names.index(n) for n in skeleton.names]]
     if skeleton is not motion.skeleton:   # the model's hierarchy and bones, by joint name
         check_seed_skeleton(skeleton, motion.skeleton, f"generate: {label}", seed_positions=seed_positions)

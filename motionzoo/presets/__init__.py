@@ -182,7 +182,8 @@ def load_preset(name_or_dir: str | os.PathLike, *, quiet: bool = False) -> Any:
 
     Returns:
         A ``motionzoo.models.MotionModel`` carrying ``conventions`` (ready for ``generate``),
-        compiled with its config's optimizer; ``model.preset_card`` holds the card. A
+        compiled with its config's optimizer; ``model.preset_card`` holds the card and
+        ``model.preset_seed_clip`` the path of the clip it ships (None without one). A
         classifier preset (card ``kind: classifier``) gives a
         :class:`~motionzoo.models.classifier.MotionClassifier` with its labels and conventions.
 
@@ -228,6 +229,11 @@ def load_preset(name_or_dir: str | os.PathLike, *, quiet: bool = False) -> Any:
     model.set_weights([w.astype(np.float32) for w in weights])
     model.conventions = card["conventions"]
     object.__setattr__(model, "preset_card", card)
+    try:   # the clip it ships: a take of its rig (motionzoo.data.retarget shapes seeds by it)
+        clip = _checked_file(path.parent, "seed", SEED)[1]
+    except PresetError:
+        clip = None
+    object.__setattr__(model, "preset_seed_clip", clip)
     if not quiet:
         _show_licence(card)
     return model

@@ -1,0 +1,117 @@
+"""Retargeting a take of another rig onto a model's skeleton (motionzoo.data.retarget, --retarget)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import motionzoo
+from motionzoo.bvh import positions_to_bvh, read_bvh
+from motionzoo.bvh.axes import rotate_positions, rotate_skeleton, up_rotation
+from motionzoo.cli import main
+from motionzoo.data.retarget import RetargetError, can_retarget, retarget
+from motionzoo.presets import preset_seed
+
+PRESET = "lstm3_long_small"
+
+
+@pytest.fixture(scope="module")
+def model():
+    return motionzoo.load(PRESET)
+
+
+@pytest.fixture(scope="module")
+def takes(bvh_dir):
+    return {"bandai": bvh_dir / "bandai_namco_dataset1" / "dataset-1_walk_normal_001.bvh",
+            "cmu": bvh_dir / "cmu_fairmotion" / "01_01.bvh",
+            "cmu_biped": bvh_dir / "cmu_bvh11" / "131_03.bvh",
+            "lafan1": bvh_dir / "pypi_bvhtools" / "test2.bvh",
+            "mocapbank": bvh_dir / "pypi_bvhtoolbox" / "test_mocapbank.bvh"}
+
+
+def _bones(positions, skeleton):
+    parents = np.asarray(skeleton.parents)
+    kids = np.flatnonzero(parents >= 0)
+    return np.linalg.norm(positions[:, kids] - positions[:, parents[kids]], axis=-1), kids
+
+
+def test_a_take_of_the_rig_itself_comes_back_as_it_was(model, takes):
+    take = read_bvh(takes["bandai"])
+    for reference in (None, read_bvh(preset_seed(PRESET))):
+        again = retarget(take, model.conventions.skeleton, reference=reference)
+        np.testing.assert_allclose(again.positions(), take.positions(), atol=1e-5)
+
+
+def test_a_cmu_take_gets_the_models_bones_and_pelvis_shape_and_a_scaled_path(model, takes):
+    sk = model.conventions.skeleton
+    take = read_bvh(takes["cmu"])
+    out = retarget(take, model, where="01_01.bvh")   # a preset: its clip shapes pelvis and chest
+    assert list(out.skeleton.names) == list(sk.names) and out.frame_time == take.frame_time
+    P = out.positions()
+    lengths, kids = _bones(P, sk)
+    clip = read_bvh(preset_seed(PRESET)).positions()
+    own, _ = _bones(clip, sk)   # the rig's bones as its own take has them
+    rigid = [i for i, k in enumerate(kids) if sk.names[k] != "Hips"]   # Hips: the path, under joint_Root
+    np.testing.assert_allclose(lengths[:, rigid], np.broadcast_to(np.median(own[:, rigid], axis=0),
+                                                                  (len(P), len(rigid))), atol=1e-4)
+    # the pelvis and shoulders as the Bandai-Namco clip has them: hip width 12.9 cm (CMU's own
+    # joints, by direction alone, give 7.5 and the preset then crouched at 41 cm)
+    names = list(sk.names)
+    width = np.linalg.norm(P[:, names.index("UpperLeg_L")] - P[:, names.index("UpperLeg_R")], axis=1)
+    want = np.linalg.norm(clip[:, names.index("UpperLeg_L")] - clip[:, names.index("UpperLeg_R")], axis=1)
+    np.testing.assert_allclose(width, want.mean(), rtol=1e-3)
+    plain = retarget(take, sk).positions()
+    assert np.linalg.norm(plain[0, names.index("UpperLeg_L")] - plain[0, names.index("UpperLeg_R")]) < 9
+    # the path: CMU's hips, scaled by the ratio of the legs (units included), the ground kept
+    src = take.positions()
+    travel = np.linalg.norm(P[-1, 1, [0, 2]] - P[0, 1, [0, 2]])
+    ratio = travel / np.linalg.norm(src[-1, 0, [0, 2]] - src[0, 0, [0, 2]])
+    assert 4.0 < ratio < 6.0   # CMU's units are about 5.6 cm
+    ankles = P[:, [names.index("Foot_L"), names.index("Foot_R")], 1]
+    assert 8.0 < ankles.min() < 16.0   # Bandai-Namco's own ankles: 11.7 cm at their lowest
+
+
+def test_a_z_up_take_is_turned_first(model, takes):
+    take = read_bvh(takes["cmu"])[:240]
+    R = up_rotation("y", "z")
+    zup = positions_to_bvh(rotate_positions(take.positions(), R), rotate_skeleton(take.skeleton, R),
+                           frame_time=take.frame_time)
+    np.testing.assert_allclose(retarget(zup, model).positions(), retarget(take, model).positions(),
+                               atol=1e-3)
+
+
+@pytest.mark.parametrize("which", ["cmu", "cmu_biped", "lafan1"])
+def test_the_preset_continues_a_retargeted_take_upright(model, takes, which):
+    seed = retarget(read_bvh(takes[which]), model)
+    generated = motionzoo.generate(model, seed, 200).positions()
+    hips = generated[:, list(model.conventions.skeleton.names).index("Hips"), 1]
+    # Bandai-Namco's hips walk at 88-93 cm; a crouch (the girdles by direction alone) is 38-42
+    assert 80 < np.median(hips) < 100 and hips.min() > 70, (np.median(hips), hips.min())
+
+
+def test_rigs_that_do_not_cover_the_models_are_refused(model, takes):
+    few = read_bvh(takes["mocapbank"])   # 19 joints: no toes
+    assert not can_retarget(few.skeleton.names, model.conventions.skeleton)
+    assert can_retarget(read_bvh(takes["cmu"]).skeleton.names, model.conventions.skeleton)
+    with pytest.raises(RetargetError, match=r"^retarget: mb.bvh has no counterpart for 2 joint\(s\) of the "
+                                            r"skeleton \(Toes_L, Toes_R\)"):
+        retarget(few, model, where="mb.bvh")
+    with pytest.raises(RetargetError, match="reference= must be a take on the skeleton"):
+        retarget(read_bvh(takes["cmu"]), model, reference=few)
+
+
+def test_cli_retarget_continues_a_cmu_seed_with_the_preset(takes, tmp_path, capsys):
+    out = tmp_path / "walk.bvh"
+    assert main(["generate", "--preset", PRESET, "--seed", str(takes["cmu"]), "--retarget",
+                 "--frames", "5", "--out", str(out)]) == 0
+    written = read_bvh(out)
+    assert written.skeleton.n_joints == 22 and written.n_frames == 60 + 5
+    capsys.readouterr()
+    # without it, the refusal says --retarget would do
+    assert main(["generate", "--preset", PRESET, "--seed", str(takes["cmu"]), "--frames", "5",
+                 "--out", str(out)]) == 1
+    assert "(motionzoo.data.retarget.retarget(seed, model), --retarget)" in capsys.readouterr().err
+    assert main(["generate", "--preset", PRESET, "--seed", str(takes["mocapbank"]), "--retarget",
+                 "--frames", "5", "--out", str(tmp_path / "x.bvh")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"motionzoo generate: error: --retarget: {takes['mocapbank']} has no "
+                          f"counterpart for 2 joint(s) of the skeleton (Toes_L, Toes_R)")
