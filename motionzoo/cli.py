@@ -784,6 +784,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
             if args.preset is not None:   # the clip the preset ships is one of its skeleton
                 message = message.replace("(a preset's: motionzoo.presets.preset_seed(name))",
                                           "(leave out --seed for the preset's own clip)")
+            # on the command line, its options rather than the Python calls
+            message = message.replace(" (motionzoo.data.retarget.retarget(seed, model), --retarget)",
+                                      " (--retarget)")
+            message = message.replace("(motionzoo.data.joint_map.map_motion(seed, {'old': 'new', ...}), "
+                                      "--joint-map map.yaml)", "(--joint-map map.yaml)")
         raise CLIError(message.replace("start must be in", "use --start")) from None
     seed, fps = prepared.frames, prepared.fps
     # arrays, not the Motion generate() returns for a Motion seed: .npz and .gif keep the

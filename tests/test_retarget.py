@@ -109,7 +109,9 @@ def test_cli_retarget_continues_a_cmu_seed_with_the_preset(takes, tmp_path, caps
     # without it, the refusal says --retarget would do
     assert main(["generate", "--preset", PRESET, "--seed", str(takes["cmu"]), "--frames", "5",
                  "--out", str(out)]) == 1
-    assert "(motionzoo.data.retarget.retarget(seed, model), --retarget)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "carry the seed over to the model's skeleton by bone directions (--retarget)," in err
+    assert "(leave out --seed for the preset's own clip)" in err
     assert main(["generate", "--preset", PRESET, "--seed", str(takes["mocapbank"]), "--retarget",
                  "--frames", "5", "--out", str(tmp_path / "x.bvh")]) == 1
     err = capsys.readouterr().err.strip().splitlines()[-1]
