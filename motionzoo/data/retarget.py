@@ -93,24 +93,15 @@ def can_retarget(source: Sequence[str], skeleton: Any) -> bool:
     return first is not None and not missing
 
 
-def _rest_positions(skeleton: Any) -> np.ndarray:
-    rest = np.zeros((skeleton.n_joints, 3))
-    for j, p in enumerate(np.asarray(skeleton.parents)):
-        rest[j] = skeleton.offsets[j] + (rest[p] if p >= 0 else 0.0)
-    return rest
-
-
 def _bone_lengths(skeleton: Any, positions: np.ndarray | None = None) -> np.ndarray:
     """Per joint, the length of the bone from its parent (0 for a root): the median over the
     frames of ``positions`` where given (a joint's translation channels may set it), else its
     OFFSET's."""
-    parents = np.asarray(skeleton.parents)
-    lengths = np.linalg.norm(np.asarray(skeleton.offsets, dtype=np.float64), axis=1)
+    from motionzoo.metrics import bone_joints, bone_lengths
+
+    lengths = skeleton.bone_lengths()
     if positions is not None:
-        kids = np.flatnonzero(parents >= 0)
-        lengths[kids] = np.median(np.linalg.norm(positions[:, kids] - positions[:, parents[kids]], axis=-1),
-                                  axis=0)
-    lengths[parents < 0] = 0.0
+        lengths[bone_joints(skeleton.parents)] = np.median(bone_lengths(positions, skeleton.parents), axis=0)
     return lengths
 
 
@@ -223,6 +214,7 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
     """
     from motionzoo.bvh import positions_to_bvh
     from motionzoo.bvh.axes import resolve_up_axis, rotate_positions, up_rotation
+    from motionzoo.bvh.compare import rest_positions
 
     skeleton, model_up, model_reference = _model_target(target)
     target_up = target_up or model_up or "y"
@@ -258,7 +250,7 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
     up = resolve_up_axis(up_axis, positions, src.parents, src.names, target=target_up,
                          label=f"retarget: {where}")
     positions = rotate_positions(positions, up_rotation(up, target_up))
-    rest = _rest_positions(skeleton)
+    rest = rest_positions(skeleton)
     girdles = [g for g in _girdles(skeleton, canonical) if all(corr[j] is not None for j in g)]
     shaped: dict[int, np.ndarray] = {}   # child -> its bone's direction, per frame
     if reference is not None and girdles:
