@@ -443,7 +443,7 @@ def _needed_joint_map(joint_map: Any, entry: "_Entry", source: Any) -> Any:
     if skeleton is None:
         return joint_map
     from motionzoo.bvh import read_bvh
-    from motionzoo.data.joint_map import map_motion, map_onto
+    from motionzoo.data.joint_map import map_to
     from motionzoo.data.sources import resolve_paths
 
     paths = resolve_paths(source) or []
@@ -453,14 +453,7 @@ def _needed_joint_map(joint_map: Any, entry: "_Entry", source: Any) -> Any:
     if set(skeleton.names) <= set(motion.skeleton.names):
         return None
     if joint_map is None:   # named as another family names them: the known families' map, as generate
-        try:
-            mapped = map_motion(motion, "auto", str(paths[0]))
-        except ValueError:
-            return None
-        if set(skeleton.names) <= set(mapped.skeleton.names):
-            return "auto"
-        # a model of one family's names (CMU's 3ds-Max names), data of another's: through both
-        return map_onto(motion.skeleton.names, skeleton.names)
+        return map_to(motion.skeleton.names, skeleton.names)
     return joint_map
 
 

@@ -726,19 +726,12 @@ def prepare_seed(model: Any, seed: Any, *, start: int = 0, up_axis: str = "auto"
     if list(skeleton.names) != names:
         missing = [n for n in skeleton.names if n not in names]
         if missing:   # named as another family names them: the known families' map (as --joint-map auto)
-            from motionzoo.data.joint_map import map_motion, map_onto
+            from motionzoo.data.joint_map import map_motion, map_to
 
-            try:
-                mapped = map_motion(motion, "auto", label)
-            except ValueError:   # names the map cannot take apart: the seed as it is
-                mapped = motion
-            onto = None if all(n in mapped.skeleton.names for n in skeleton.names) else \
-                map_onto(motion.skeleton.names, skeleton.names)
-            if onto is not None:   # a model of one family's names, a seed of another's: through both
-                mapped = map_motion(motion, onto, label)
-            if all(n in mapped.skeleton.names for n in skeleton.names):
-                motion, names = mapped, list(mapped.skeleton.names)
-                missing = []
+            spec = map_to(motion.skeleton.names, skeleton.names)
+            if spec is not None:
+                motion = map_motion(motion, spec, label)
+                names, missing = list(motion.skeleton.names), []
         if missing:
             from motionzoo.data.retarget import can_retarget
 

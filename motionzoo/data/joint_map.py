@@ -298,6 +298,26 @@ def map_onto(names: Sequence[str], target: Sequence[str]) -> dict[str, str] | No
     return {old: back[new] for old, new in zip(names, ours) if new in back}
 
 
+def map_to(names: Sequence[str], target: Sequence[str]) -> Any:
+    """The map that gives joints ``names`` every name of ``target`` (a model's): ``"auto"``
+    where the known families' names are the target's, else a :func:`map_onto` dict (one
+    family's names onto another's); None where neither does.
+
+    Example:
+        >>> map_to(["Hips", "LeftHip", "LeftKnee"], ["Hips", "LeftUpLeg", "LeftLeg"])
+        'auto'
+        >>> map_to(["Hips", "LeftUpLeg", "LeftLeg"], ["Hips", "LeftHip", "LeftKnee"])
+        {'Hips': 'Hips', 'LeftUpLeg': 'LeftHip', 'LeftLeg': 'LeftKnee'}
+    """
+    try:
+        renamed, _ = resolve_joint_map(AUTO).rename(names)
+    except JointMapError:
+        return None
+    if set(target) <= set(renamed):
+        return AUTO
+    return map_onto(names, target)
+
+
 def map_motion(motion: Any, joint_map: Any, where: str = "") -> Any:
     """A :class:`motionzoo.Motion` whose skeleton has the joint names ``joint_map`` gives
     (the same channels; ``motion`` itself when nothing changes), e.g. a seed for a model
