@@ -652,22 +652,13 @@ def _mapped_seed(args: argparse.Namespace, model_names: Sequence[str] | None = N
 
 def _retargeted_seed(args: argparse.Namespace, model: Any) -> Any:
     """--seed carried over to the model's skeleton by bone directions (--retarget); the shape of
-    its pelvis and shoulders from a take of the model's own rig (a preset's clip, a run's
+    its pelvis and shoulders from the model's ``reference_clip`` (a preset's clip, a run's
     held-out take)."""
     from motionzoo.bvh import read_bvh
     from motionzoo.data.retarget import RetargetError, retarget
 
-    reference = None
-    if args.run is not None and Path(args.run).is_dir() and not is_preset_dir(args.run):
-        try:
-            take = read_bvh(held_out_seed(args.run)[0])
-            if list(take.skeleton.names) == list(model.conventions.skeleton.names):
-                reference = take
-        except (RunError, BVHError, OSError):   # no take of the run's rig at hand: directions only
-            reference = None
     try:
-        return retarget(read_bvh(args.seed), model, up_axis=args.up, reference=reference,
-                        where=args.seed)
+        return retarget(read_bvh(args.seed), model, up_axis=args.up, where=args.seed)
     except RetargetError as error:
         raise CLIError(f"--retarget: {str(error).removeprefix('retarget: ')}") from None
 

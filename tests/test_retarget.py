@@ -117,3 +117,24 @@ def test_cli_retarget_continues_a_cmu_seed_with_the_preset(takes, tmp_path, caps
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith(f"motionzoo generate: error: --retarget: {takes['mocapbank']} has no "
                           f"counterpart for 2 joint(s) of the skeleton (Toes_L, Toes_R)")
+
+
+def test_a_run_shapes_other_rigs_takes_by_its_held_out_take(takes, bvh_dir, tmp_path):
+    from motionzoo.runs import held_out_seed
+
+    run = tmp_path / "run"
+    folder = bvh_dir / "bandai_namco_dataset1"
+    files = [str(folder / f"dataset-1_walk_{s}_001.bvh") for s in ("normal", "happy", "old")]
+    assert main(["train", "lstm1_small", "--data", *files, "--split-by", "file", "--out", str(run),
+                 "--epochs", "1", "--quality-seeds", "0", "--verbose", "0", "units=8", "window=30",
+                 "step=15"]) == 0
+    model = motionzoo.load(run)
+    assert model.reference_clip == held_out_seed(run)[0] and str(model.reference_clip) in files
+    names = list(model.conventions.skeleton.names)
+    cmu = retarget(read_bvh(takes["cmu"])[:480], model).positions()
+    own = read_bvh(model.reference_clip).positions()
+
+    def width(P):   # the hip joints as the run's own held-out take places them
+        return np.linalg.norm(P[:, names.index("UpperLeg_L")] - P[:, names.index("UpperLeg_R")], axis=1)
+
+    np.testing.assert_allclose(width(cmu), np.median(width(own)), rtol=1e-3)

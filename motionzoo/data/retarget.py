@@ -178,12 +178,18 @@ def _model_target(target: Any) -> tuple[Any, str | None, Any]:
         return target, None, None
     if getattr(conv, "skeleton", None) is None:
         raise RetargetError("retarget: the model carries no skeleton to carry the take over to")
-    clip = getattr(target, "preset_seed_clip", None)   # a preset's (motionzoo.presets.load_preset)
+    clip = getattr(target, "reference_clip", None)   # a preset's or a run's (motionzoo.load)
     if clip is None:
         return conv.skeleton, conv.up_axis, None
-    from motionzoo.bvh import read_bvh
+    from motionzoo.bvh import BVHError, read_bvh
 
-    return conv.skeleton, conv.up_axis, read_bvh(clip)
+    try:
+        reference = read_bvh(clip)
+    except (BVHError, OSError):   # moved or changed since: directions only
+        return conv.skeleton, conv.up_axis, None
+    if list(reference.skeleton.names) != list(conv.skeleton.names):   # a take renamed by a map
+        reference = None
+    return conv.skeleton, conv.up_axis, reference
 
 
 def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str | None = None,
@@ -194,7 +200,8 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
     Args:
         motion: the take, a :class:`~motionzoo.bvh.Motion` (e.g. ``read_bvh(path)``).
         target: the rig to carry it to: a :class:`~motionzoo.bvh.Skeleton`, or a model carrying
-            conventions (its skeleton and up axis; a preset's seed clip as ``reference``).
+            conventions (its skeleton and up axis; its ``reference_clip`` as ``reference``:
+            ``motionzoo.load`` gives a preset its shipped clip, a run its first held-out take).
         up_axis: the take's up axis: ``"auto"`` (detected from its skeleton), ``"y"``, ``"z"``...
         target_up: the up axis of the target's motion (default the model's, else ``"y"``).
         reference: a take on the target skeleton (a preset's seed clip, a training take),

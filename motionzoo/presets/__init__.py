@@ -183,7 +183,7 @@ def load_preset(name_or_dir: str | os.PathLike, *, quiet: bool = False) -> Any:
     Returns:
         A ``motionzoo.models.MotionModel`` carrying ``conventions`` (ready for ``generate``),
         compiled with its config's optimizer; ``model.preset_card`` holds the card and
-        ``model.preset_seed_clip`` the path of the clip it ships (None without one). A
+        ``model.reference_clip`` the path of the clip it ships (None without one). A
         classifier preset (card ``kind: classifier``) gives a
         :class:`~motionzoo.models.classifier.MotionClassifier` with its labels and conventions.
 
@@ -233,7 +233,7 @@ def load_preset(name_or_dir: str | os.PathLike, *, quiet: bool = False) -> Any:
         clip = _checked_file(path.parent, "seed", SEED)[1]
     except PresetError:
         clip = None
-    object.__setattr__(model, "preset_seed_clip", clip)
+    object.__setattr__(model, "reference_clip", clip)
     if not quiet:
         _show_licence(card)
     return model
@@ -277,6 +277,19 @@ def is_preset_dir(path: str | os.PathLike) -> bool:
     return Path(path).is_dir() and (Path(path) / CARD).is_file()
 
 
+def _with_reference_clip(model: Any, run: Path) -> Any:
+    """``model`` with ``reference_clip``: the run's first held-out take (a take of its rig, which
+    :func:`motionzoo.data.retarget.retarget` shapes other rigs' seeds by), or None."""
+    from motionzoo.runs import RunError, held_out_seed
+
+    try:
+        clip = held_out_seed(run)[0]
+    except (RunError, OSError, ValueError):   # no take of its rig at hand
+        clip = None
+    object.__setattr__(model, "reference_clip", clip)
+    return model
+
+
 def load(path_or_preset: str | os.PathLike) -> Any:
     """A model that carries its conventions, from a ``.keras`` file, a run directory or a preset.
 
@@ -288,7 +301,8 @@ def load(path_or_preset: str | os.PathLike) -> Any:
     Returns:
         The ``keras.Model``; zoo models carry ``conventions`` (normaliser, skeleton, fps,
         window, representation, cm per unit), so ``motionzoo.generate(model, seed, n)`` needs
-        nothing else.
+        nothing else. A preset's or a run's also has ``reference_clip``: a take of its rig
+        (the clip it ships, the run's first held-out take; None where there is none).
 
     Raises:
         PresetError: neither an existing file or directory nor a known preset (the message lists
@@ -312,7 +326,7 @@ def load(path_or_preset: str | os.PathLike) -> Any:
         if (path / CARD).is_file():
             return load_preset(path)
         if (path / BEST_MODEL).is_file() or (path / LAST_MODEL).is_file():
-            return load_run(path).model
+            return _with_reference_clip(load_run(path).model, path)
         if str(path_or_preset) in list_presets():   # a folder of that name that is no model
             return load_preset(str(path_or_preset))
         raise PresetError(f"{path}: expected a run directory ({BEST_MODEL} or {LAST_MODEL}) or a "
