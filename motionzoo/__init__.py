@@ -44,6 +44,7 @@ _EXPORTS = {
     "MotionSequence": "motionzoo.data",
     "Normalizer": "motionzoo.data",
     "split": "motionzoo.data",
+    "retarget": "motionzoo.data.retarget",
     "build": "motionzoo.models",
     "list_models": "motionzoo.models",
     "model_config": "motionzoo.models",

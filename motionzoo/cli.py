@@ -769,7 +769,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
                 message = message.replace("(a preset's: motionzoo.presets.preset_seed(name))",
                                           "(leave out --seed for the preset's own clip)")
             # on the command line, its options rather than the Python calls
-            message = message.replace(" (motionzoo.data.retarget.retarget(seed, model), --retarget)",
+            message = message.replace(" (motionzoo.retarget(seed, model), --retarget)",
                                       " (--retarget)")
             message = message.replace("(motionzoo.data.joint_map.map_motion(seed, {'old': 'new', ...}), "
                                       "--joint-map map.yaml)", "(--joint-map map.yaml)")

@@ -736,7 +736,7 @@ def prepare_seed(model: Any, seed: Any, *, start: int = 0, up_axis: str = "auto"
             from motionzoo.data.retarget import can_retarget
 
             carry = (" carry the seed over to the model's skeleton by bone directions "
-                     "(motionzoo.data.retarget.retarget(seed, model), --retarget),"
+                     "(motionzoo.retarget(seed, model), --retarget),"
                      if can_retarget(motion.skeleton.names, skeleton) else "")
             raise ValueError(
                 f"generate: {label} has a different skeleton from the model's: it lacks joints "

@@ -81,11 +81,16 @@ def test_a_z_up_take_is_turned_first(model, takes):
 
 @pytest.mark.parametrize("which", ["cmu", "cmu_biped", "lafan1"])
 def test_the_preset_continues_a_retargeted_take_upright(model, takes, which):
-    seed = retarget(read_bvh(takes[which]), model)
+    # the README's two lines, through the public name
+    seed = motionzoo.retarget(motionzoo.read_bvh(str(takes[which])), model)
     generated = motionzoo.generate(model, seed, 200).positions()
     hips = generated[:, list(model.conventions.skeleton.names).index("Hips"), 1]
     # Bandai-Namco's hips walk at 88-93 cm; a crouch (the girdles by direction alone) is 38-42
     assert 80 < np.median(hips) < 100 and hips.min() > 70, (np.median(hips), hips.min())
+
+
+def test_retarget_is_public():
+    assert motionzoo.retarget is retarget and "retarget" in motionzoo.__all__
 
 
 def test_rigs_that_do_not_cover_the_models_are_refused(model, takes):
