@@ -25,8 +25,9 @@ quoted figure is ``maxrss_after - rss_before_first_step``, i.e. the peak residen
 a training step needs on top of the model, its optimizer state and the batch (torch's CPU
 allocator returns large blocks to the OS, so resident set = live tensors + slack; tracemalloc
 would not see torch's allocations).
-The matmul peak is measured in the same run (the best of large float32 ``mm`` and oneDNN
-products after a warm-up), and the
+The matmul peak is measured in the same run, in every round beside the round's steps (the best
+of large float32 ``mm`` and oneDNN products after a warm-up; the machine's speed drifts, so each
+round's shares and ratios are its own and their medians are quoted), and the
 step's FLOPs are counted as 3 x forward matmul FLOPs = 3 * 2*T*B*(F_in+U)*4U per layer
 (forward: input projection + recurrent product; backward: dX/dH and dW/dU, twice that)
 plus the Dense layer.
@@ -125,6 +126,10 @@ def measure_matmul_peak(n=2048, reps=7, shape=None):
     return max(rates.values()), rates
 
 
+def _median_rates(rounds):
+    return {path: statistics.median(r[path] for r in rounds) for path in rounds[0]}
+
+
 def _rates(rates):
     return ", ".join(f"{path} {rate:.0f}" for path, rate in rates.items())
 
@@ -190,15 +195,20 @@ def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput, sigmoid=T
 
     print(f"\n== {name}: {size['layers']} layers x {size['units']} units, T={size['time']}, "
           f"B={size['batch']}, F={size['features']} ==", flush=True)
-    peak, peak_rates = measure_matmul_peak()
     step_shape = (size["batch"], size["units"], 4 * size["units"])
-    step_peak, step_rates = measure_matmul_peak(shape=step_shape)
     kinds = ["z", "b"] + (["s"] if sigmoid else []) + (["zb"] if bf16 else []) + ([] if skip_a else ["a"])
     steps = {k: make_variant(k, **size) for k in kinds}
     for k in kinds:
         steps[k]()  # warm-up
+    # the machine's GEMM speed drifts from minute to minute (here 186-490 GFLOP/s at 2048^3 in
+    # one day): both rates are timed in every round, beside the round's steps, and each round's
+    # ratios and shares are its own; medians are quoted
     times = {k: [] for k in kinds}
+    peaks, step_peaks, peak_rates, step_rates = [], [], [], []
     for r in range(reps):
+        p, pr = measure_matmul_peak(reps=3)
+        sp, spr = measure_matmul_peak(shape=step_shape, reps=3)
+        peaks.append(p), step_peaks.append(sp), peak_rates.append(pr), step_rates.append(spr)
         for k in kinds:
             if k == "a" and r >= stock_reps:
                 continue  # the stock layer is ~6x slower: fewer reps keep the run short
@@ -206,34 +216,46 @@ def bench(name, size, reps, stock_reps, mem_steps, skip_a, throughput, sigmoid=T
             steps[k]()
             times[k].append(time.perf_counter() - t0)
     med = {k: statistics.median(v) for k, v in times.items()}
+    peak, step_peak = statistics.median(peaks), statistics.median(step_peaks)
     flops = step_flops(**size)
     # the GEMM bound: the two (B, .) products per layer and frame (forward h @ U, backward
     # dz @ U^T) at the per-step shape's rate, every other matmul (over all T*B rows) at 2048^3's
     small = size["layers"] * 2 * 2 * size["time"] * size["batch"] * size["units"] * 4 * size["units"]
-    bound = small / step_peak / 1e9 + (flops - small) / peak / 1e9
-    print(f"matmul peak (2048^3 float32, the best path, same run): {peak:.0f} GFLOP/s "
-          f"({_rates(peak_rates)}); "
+    bounds = [small / sp / 1e9 + (flops - small) / p / 1e9 for p, sp in zip(peaks, step_peaks)]
+    bound = statistics.median(bounds)
+    print(f"matmul peak (2048^3 float32, the best path, timed in every round): {peak:.0f} GFLOP/s "
+          f"(median; {min(peaks):.0f}-{max(peaks):.0f} over the rounds; "
+          f"{_rates(_median_rates(peak_rates))}); "
           f"at the per-step shape {' x '.join(map(str, step_shape))}: {step_peak:.0f} GFLOP/s "
-          f"({_rates(step_rates)})")
+          f"({_rates(_median_rates(step_rates))})")
     print(f"step FLOPs (matmuls): {flops / 1e9:.0f} GFLOP ({small / 1e9:.0f} of them per-step products); "
-          f"GEMM bound of a step at those two rates: {bound:.3f} s")
+          f"GEMM bound of a step at those two rates: {bound:.3f} s (median of the rounds')")
     label = {"z": "zoo MotionLSTM", "a": "stock keras LSTM (hard_sigmoid_keras2)", "b": "torch.nn.LSTM",
              "s": "zoo MotionLSTM, sigmoid gates", "zb": "zoo MotionLSTM, mixed_bfloat16"}
+
+    def per_round(k, of):   # the median over the rounds of each round's own figure
+        return statistics.median(of(r, t) for r, t in enumerate(times[k]))
+
     for k in kinds:
         gf = flops / med[k] / 1e9
+        share_peak = per_round(k, lambda r, t: flops / t / 1e9 / peaks[r])
+        share_bound = per_round(k, lambda r, t: bounds[r] / t)
         print(f"  ({k}) {label[k]:40s} median {med[k]:7.3f} s/step over {len(times[k])} reps "
-              f"({gf:5.0f} GFLOP/s, {100 * gf / peak:4.1f}% of peak, "
-              f"{100 * bound / med[k]:4.1f}% of the GEMM bound)")
+              f"({gf:5.0f} GFLOP/s, {100 * share_peak:4.1f}% of peak, "
+              f"{100 * share_bound:4.1f}% of the GEMM bound)")
+    ratio = {k: per_round(k, lambda r, t: times["b"][r] / t) for k in kinds if k != "a"}
     if "a" in med:
-        print(f"  speed-up z vs a: {med['a'] / med['z']:.2f}x   (target >= 5x)")
-    print(f"  speed z relative to b: {med['b'] / med['z']:.2f}x   (target >= 1.1x, issue 20)")
+        print(f"  speed-up z vs a: {per_round('a', lambda r, t: t / times['z'][r]):.2f}x   (target >= 5x)")
+    print(f"  speed z relative to b: {ratio['z']:.2f}x   (target >= 1.1x, issue 20; median of the "
+          f"rounds' own ratios)")
     if "s" in med:
-        print(f"  speed s relative to b (same gates): {med['b'] / med['s']:.2f}x")
+        print(f"  speed s relative to b (same gates): {ratio['s']:.2f}x")
     if "zb" in med:
         from motionzoo.models.layers import _gemm
 
         isa = "with" if _gemm.has_bf16_isa() else "without (float32 products on float32 copies)"
-        print(f"  speed zb (mixed_bfloat16) relative to z (float32): {med['z'] / med['zb']:.2f}x, "
+        zb = per_round('zb', lambda r, t: times['z'][r] / t)
+        print(f"  speed zb (mixed_bfloat16) relative to z (float32): {zb:.2f}x, "
               f"on a CPU {isa} bfloat16 instructions")
     print_choices()
     del steps
