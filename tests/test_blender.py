@@ -80,6 +80,11 @@ def _files(bvh_dir: Path, tmp: Path) -> list[dict]:
     drawn = tmp / "generated_gauss_sampled.bvh"   # the Gaussian-head preset, drawn frame by frame
     assert main(["generate", "--preset", "lstm3_long_small_gauss", "--sample", "--random-state", "0",
                  "--frames", str(FRAMES), "--out", str(drawn)]) == 0
+    # a CMU take carried onto the preset's rig (--retarget), continued
+    retargeted = tmp / "generated_retargeted.bvh"
+    cmu = str(bvh_dir / "cmu_fairmotion/01_01.bvh")
+    assert main(["generate", "--preset", "lstm3_long_small", "--seed", cmu,
+                 "--retarget", "--frames", str(FRAMES), "--out", str(retargeted)]) == 0
     # a Z-up seed (as Blender exports one): continued and written back Z-up
     take = read_bvh(bvh_dir / REAL_FAMILIES[0][0])
     R = up_rotation("y", "z")
@@ -92,7 +97,9 @@ def _files(bvh_dir: Path, tmp: Path) -> list[dict]:
               {"kind": "generated (CLI)", "family": "bandai (preset)", "path": str(cli), "up": "y"},
               {"kind": "generated, sampled (CLI)", "family": "bandai (gauss preset)", "path": str(drawn),
                "up": "y"},
-              {"kind": "generated, Z-up seed", "family": "bandai (preset)", "path": str(zgen), "up": "z"}]
+              {"kind": "generated, Z-up seed", "family": "bandai (preset)", "path": str(zgen), "up": "z"},
+              {"kind": "generated, retargeted CMU seed (CLI)", "family": "bandai (preset)",
+               "path": str(retargeted), "up": "y"}]
     for item in items:
         item["export"] = str(Path(item["path"]).with_name(Path(item["path"]).stem + "_blender.bvh"))
     return items
