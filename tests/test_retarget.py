@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import motionzoo
-from motionzoo.bvh import positions_to_bvh, read_bvh
+from motionzoo.bvh import positions_to_bvh, read_bvh, write_bvh
 from motionzoo.bvh.axes import rotate_positions, rotate_skeleton, up_rotation
 from motionzoo.cli import main
 from motionzoo.data.retarget import RetargetError, can_retarget, retarget
@@ -93,15 +93,76 @@ def test_retarget_is_public():
     assert motionzoo.retarget is retarget and "retarget" in motionzoo.__all__
 
 
+def _without(take, name: str):
+    """The take with one joint dropped (its children hung from its parent): a rig that lacks it."""
+    keep = [n for n in take.skeleton.names if n != name]
+    skeleton = take.skeleton.subset(keep)
+    return positions_to_bvh(take.positions()[:, [take.skeleton.names.index(n) for n in skeleton.names]],
+                            skeleton, frame_time=take.frame_time, reference=False)
+
+
 def test_rigs_that_do_not_cover_the_models_are_refused(model, takes):
-    few = read_bvh(takes["mocapbank"])   # 19 joints: no toes
-    assert not can_retarget(few.skeleton.names, model.conventions.skeleton)
-    assert can_retarget(read_bvh(takes["cmu"]).skeleton.names, model.conventions.skeleton)
-    with pytest.raises(RetargetError, match=r"^retarget: mb.bvh has no counterpart for 2 joint\(s\) of the "
-                                            r"skeleton \(Toes_L, Toes_R\)"):
-        retarget(few, model, where="mb.bvh")
+    chestless = _without(read_bvh(takes["bandai"])[:30], "Chest")   # neck and arms then hang from Spine
+    sk = model.conventions.skeleton
+    assert not can_retarget(chestless.skeleton.names, sk)
+    assert can_retarget(read_bvh(takes["cmu"]).skeleton.names, sk)
+    assert can_retarget(read_bvh(takes["mocapbank"]).skeleton.names, sk)   # toes: kept at rest angle
+    with pytest.raises(RetargetError, match=r"^retarget: nc.bvh has no counterpart for 1 joint\(s\) of the "
+                                            r"skeleton \(Chest\)"):
+        retarget(chestless, model, where="nc.bvh")
     with pytest.raises(RetargetError, match="reference= must be a take on the skeleton"):
-        retarget(read_bvh(takes["cmu"]), model, reference=few)
+        retarget(read_bvh(takes["cmu"]), model, reference=chestless)
+
+
+def test_a_take_without_toes_gets_them_as_the_rigs_own_takes_hold_them(model, takes):
+    sk = model.conventions.skeleton
+    names = list(sk.names)
+    said = (r"^retarget: mb.bvh has no counterpart for Toes_L, Toes_R: placed at the angle to their "
+            r"parent's bone that the rig's reference take holds them at")
+    with pytest.warns(UserWarning, match=said):
+        P = retarget(read_bvh(takes["mocapbank"]), model, where="mb.bvh").positions()
+    clip = read_bvh(preset_seed(PRESET)).positions()
+
+    def toes_ahead(P):   # the toes' direction from the ankle along the figure's heading
+        lat = P[:, names.index("UpperLeg_L")] - P[:, names.index("UpperLeg_R")]
+        ahead = np.cross(lat, [0.0, 1.0, 0.0])
+        ahead /= np.linalg.norm(ahead, axis=1, keepdims=True)
+        toe = P[:, names.index("Toes_L")] - P[:, names.index("Foot_L")]
+        return np.sum(toe * ahead, axis=1) / np.linalg.norm(toe, axis=1)
+
+    own, kids = _bones(clip, sk)
+    lengths, _ = _bones(P, sk)
+    toes = [i for i, k in enumerate(kids) if sk.names[k] in ("Toes_L", "Toes_R")]
+    np.testing.assert_allclose(lengths[:, toes], np.median(own[:, toes], axis=0)[None].repeat(len(P), 0),
+                               rtol=1e-5)
+    # ahead, as in the rig's own walk (median 0.76 there), not down the shin (the rest OFFSETs)
+    assert np.median(toes_ahead(P)) > 0.4 and np.median(toes_ahead(clip)) > 0.6
+    generated = motionzoo.generate(model, retarget(read_bvh(takes["mocapbank"]), model), 200).positions()
+    assert 80 < np.median(generated[:, names.index("Hips"), 1]) < 100
+
+
+def test_a_take_onto_a_cmu_skeleton_places_the_joints_its_rig_lacks(takes):
+    cmu = read_bvh(takes["cmu"])
+    sk, names = cmu.skeleton, list(cmu.skeleton.names)
+    take = read_bvh(takes["bandai"])
+    with pytest.warns(UserWarning, match="no counterpart for LeftFingerBase, LFingers, LThumb"):
+        P = retarget(take, sk, reference=cmu).positions()
+    rest_lengths = sk.bone_lengths()
+    lengths, kids = _bones(P, sk)
+    np.testing.assert_allclose(lengths, np.broadcast_to(rest_lengths[kids], lengths.shape), atol=1e-9)
+    # CMU's LHipJoint / LowerBack / LowerNeck sit where their OFFSET puts them: on their parent
+    for extra, parent in (("LHipJoint", "Hips"), ("LowerBack", "Hips"), ("Neck", "Spine1")):
+        np.testing.assert_allclose(P[:, names.index(extra)], P[:, names.index(parent)], atol=1e-9)
+    # the pelvis as the CMU reference has it (by the take's alone: Bandai-Namco's wider hips)
+    def width(P):
+        return np.linalg.norm(P[:, names.index("LeftUpLeg")] - P[:, names.index("RightUpLeg")], axis=1)
+    np.testing.assert_allclose(width(P), np.median(width(cmu.positions())), rtol=0.01)
+    assert np.median(width(retarget(take, sk).positions())) > 1.5 * np.median(width(cmu.positions()))
+    # the path: Bandai-Namco's hips scaled by the legs (centimetres to CMU's units)
+    src = take.positions()[:, list(take.skeleton.names).index("Hips")]
+    ratio = P[:, 0] / src
+    np.testing.assert_allclose(ratio, ratio.flat[0], rtol=1e-9)
+    assert 0.15 < ratio.flat[0] < 0.22
 
 
 def test_cli_retarget_continues_a_cmu_seed_with_the_preset(takes, tmp_path, capsys):
@@ -117,11 +178,13 @@ def test_cli_retarget_continues_a_cmu_seed_with_the_preset(takes, tmp_path, caps
     err = capsys.readouterr().err
     assert "carry the seed over to the model's skeleton by bone directions (--retarget)," in err
     assert "(leave out --seed for the preset's own clip)" in err
-    assert main(["generate", "--preset", PRESET, "--seed", str(takes["mocapbank"]), "--retarget",
+    chestless = tmp_path / "chestless.bvh"
+    write_bvh(chestless, _without(read_bvh(takes["bandai"])[:90], "Chest"))
+    assert main(["generate", "--preset", PRESET, "--seed", str(chestless), "--retarget",
                  "--frames", "5", "--out", str(tmp_path / "x.bvh")]) == 1
     err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert err.startswith(f"motionzoo generate: error: --retarget: {takes['mocapbank']} has no "
-                          f"counterpart for 2 joint(s) of the skeleton (Toes_L, Toes_R)")
+    assert err.startswith(f"motionzoo generate: error: --retarget: {chestless} has no "
+                          f"counterpart for 1 joint(s) of the skeleton (Chest)")
 
 
 def test_a_run_shapes_other_rigs_takes_by_its_held_out_take(takes, bvh_dir, tmp_path):

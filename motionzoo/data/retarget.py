@@ -18,12 +18,17 @@ skeleton, frame by frame:
   since rigs place their hip and shoulder joints differently;
 - target joints above the pelvis (Bandai-Namco's static ``joint_Root``) stay at their rest
   position;
+- target joints the take's rig lacks: one between two joints it has (a CMU target's
+  ``LHipJoint``, ``LowerBack``, ``LowerNeck`` for a Bandai-Namco take) moves with them as a rigid
+  piece of the target's rest pose; one with nothing below it that the take has (CMU's fingers,
+  the toes of a rig without them) keeps the angle to its parent's bone and the figure's heading
+  that the ``reference`` take (else the rest pose) holds it at;
 - joint rotations on the target skeleton are fitted to those positions
   (:func:`motionzoo.bvh.positions_to_bvh`), exactly, since every bone has the target's length.
 
 The result has the target's bones and the take's poses, stride and timing: what a model trained
 on the target rig can continue. It is not a full retargeting with contacts (feet may slide where
-the rigs' proportions differ) or the fingers a target lacks.
+the rigs' proportions differ), and joints the take lacks do not move on their own.
 
 Example:
     >>> model = motionzoo.load("lstm3_long_small")                     # doctest: +SKIP
@@ -32,6 +37,7 @@ Example:
 """
 from __future__ import annotations
 
+import warnings
 from typing import Any, Sequence
 
 import numpy as np
@@ -65,7 +71,10 @@ def retarget_joints(source: Sequence[str], target: Sequence[str]) -> list[int | 
 
 
 def _coverage(source: Sequence[str], skeleton: Any) -> tuple[list, int | None, set, list[str]]:
-    """``(counterparts, pelvis, the pelvis and its ancestors, target joints left uncovered)``."""
+    """``(counterparts, pelvis, the pelvis and its ancestors, target joints that cannot be
+    placed)``: a joint without a counterpart is placed where it lies on one chain between
+    joints with counterparts, or, with nothing below it that has one, at its rest angle to its
+    parent's bone (:func:`_uncovered`); one that branches (a chest the take lacks) cannot."""
     corr = retarget_joints(source, skeleton.names)
     canonical = _canonical(skeleton.names, "the skeleton")
     parents = np.asarray(skeleton.parents)
@@ -80,12 +89,77 @@ def _coverage(source: Sequence[str], skeleton: Any) -> tuple[list, int | None, s
     while p >= 0:
         above.add(int(p))
         p = parents[p]
-    return corr, first, above, [skeleton.names[j] for j, c in enumerate(corr) if c is None and j not in above]
+    refused = _uncovered(skeleton, corr, first, above)[2]
+    return corr, first, above, [skeleton.names[j] for j in refused]
+
+
+def _uncovered(skeleton: Any, corr: list, first: int, above: set) -> tuple[dict, list[int], list[int]]:
+    """The target joints below the pelvis without a counterpart, by how they are placed:
+    ``(chains, leaves, refused)``. ``chains`` maps a joint with a counterpart whose parent has
+    none to ``(anchor, members)``: its nearest ancestor with one and the joints between (CMU's
+    ``LHipJoint``, ``LowerBack``, ``LowerNeck``), carried as one rigid piece along the take's
+    anchor-to-joint direction. ``leaves``: joints with no counterpart anywhere below (CMU's
+    fingers, toes a take lacks), kept at their rest angle to their parent's bone. ``refused``:
+    joints without one that branch into several parts that have one."""
+    parents = np.asarray(skeleton.parents)
+    n = skeleton.n_joints
+    below: list[set[int]] = [set() for _ in range(n)]   # covered joints reached through uncovered ones
+    for j in range(n - 1, -1, -1):   # children after parents: fold upwards
+        if corr[j] is not None:
+            below[j] = {j}
+        p = int(parents[j])
+        if p >= 0 and corr[p] is None:
+            below[p] |= below[j]
+    chains, leaves, refused = {}, [], []
+    for j in range(n):
+        if corr[j] is not None or j in above or j == first or int(parents[j]) in above - {first}:
+            continue
+        if not below[j]:
+            leaves.append(j)
+        elif len(below[j]) > 1:
+            refused.append(j)
+    for c in range(n):
+        p = int(parents[c])
+        if corr[c] is None or p < 0 or corr[p] is not None or p in above:
+            continue
+        members, a = [], p
+        while a >= 0 and corr[a] is None and a not in above:
+            members.append(a)
+            a = int(parents[a])
+        if a >= 0 and corr[a] is not None and not any(m in refused for m in members):
+            chains[c] = (a, members[::-1])
+        else:   # hung from a static root the take has no counterpart of
+            refused += [m for m in members if m not in refused]
+    return chains, leaves, sorted(refused)
+
+
+def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) rotations taking unit vectors ``a`` to ``b`` (each (F, 3) or (3,)) about
+    their common normal (opposite vectors: a half turn about an axis normal to ``a``)."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    v, c = np.cross(a, b), np.sum(a * b, axis=-1)
+    half = c < -1 + 1e-9
+    if np.any(half):   # any normal of a: a x e for the axis a is least along
+        e = np.eye(3)[np.argmin(np.abs(a), axis=-1)]
+        axis = np.cross(a, e)
+        axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    K = np.zeros(a.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    R = np.eye(3) + K + K @ K / np.maximum(1 + c, 1e-9)[..., None, None]
+    if np.any(half):
+        R[half] = 2 * axis[half, :, None] * axis[half, None, :] - np.eye(3)
+    return R
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
 
 
 def can_retarget(source: Sequence[str], skeleton: Any) -> bool:
     """Whether a take with joints ``source`` can be carried over to ``skeleton`` by
-    :func:`retarget`: every joint below its pelvis has a counterpart by canonical name."""
+    :func:`retarget`: the families' names match its pelvis, and every joint below it without a
+    counterpart lies on one chain (or ends one) rather than branching."""
     try:
         _, first, _, missing = _coverage(source, skeleton)
     except ValueError:   # names the maps cannot take apart
@@ -113,9 +187,12 @@ def _leg_length(lengths: np.ndarray, canonical: list[str]) -> float:
     return float(np.mean(legs)) if legs else 0.0
 
 
-def _girdles(skeleton: Any, canonical: list[str]) -> list[tuple[int, int, int, int]]:
-    """``(joint, left child, right child, middle child)`` of the joints where the limbs branch
-    off (the pelvis: thighs and spine; the chest: clavicles and neck), by canonical name."""
+def _girdles(skeleton: Any, canonical: list[str],
+             corr: list | None = None) -> list[tuple[int, int, int, int]]:
+    """``(joint, left, right, middle)`` of the joints where the limbs branch off (the pelvis:
+    thighs and spine; the chest: clavicles and neck), by canonical name. With ``corr`` (the
+    counterparts), a child without one stands for the first joint below it that has one (CMU's
+    ``LHipJoint`` for its thigh)."""
     out = []
     parents = np.asarray(skeleton.parents)
     for b in range(skeleton.n_joints):
@@ -124,8 +201,20 @@ def _girdles(skeleton: Any, canonical: list[str]) -> list[tuple[int, int, int, i
         right = [k for k in kids if canonical[k].startswith("Right")]
         middle = [k for k in kids if k not in left and k not in right]
         if len(left) == len(right) == len(middle) == 1:
-            out.append((b, left[0], right[0], middle[0]))
+            ends = [_covered_end(k, parents, corr) for k in (left[0], right[0], middle[0])]
+            if None not in ends:
+                out.append((b, *ends))
     return out
+
+
+def _covered_end(k: int, parents: np.ndarray, corr: list | None) -> int | None:
+    """``k``, or without a counterpart the one joint below it on a single chain that has one."""
+    while corr is not None and corr[k] is None:
+        kids = np.flatnonzero(parents == k)
+        if len(kids) != 1:
+            return None
+        k = int(kids[0])
+    return k
 
 
 def _frames(P: np.ndarray, b: int, left: int, right: int, middle: int) -> np.ndarray:
@@ -159,14 +248,62 @@ def _girdle_shapes(reference: Any, girdles: list) -> dict[int, np.ndarray]:
     reference take's frames (the target rig's own shape of its pelvis and shoulders)."""
     P = reference.positions()
     shapes = {}
-    for b, *kids in girdles:
-        R = _frames(P, b, *kids)
+    identity = list(range(reference.skeleton.n_joints))
+    for b, left, right, middle in girdles:
+        kids = (left, right, middle)
+        R = _frames(P, b, *_apart(P, reference.skeleton, identity, left, right), middle)
         for k in kids:
             d = P[:, k] - P[:, b]
             d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
             local = np.einsum("fij,fi->fj", R, d)   # R^T d, frame by frame
             mean = local.mean(axis=0)
             shapes[k] = mean / max(float(np.linalg.norm(mean)), 1e-12)
+    return shapes
+
+
+def _bone_frames(P: np.ndarray, parents: np.ndarray, p: int, first: int, canonical: list[str],
+                 up: str) -> np.ndarray:
+    """(F, 3, 3) frames of joint ``p``'s bone in positions ``P``: columns along the bone, the
+    figure's heading (normal to its thighs' line and the up axis) made normal to it, and their
+    cross product; the pelvis (or a bone of no length up to it): heading, up, left. The joints
+    below ``p`` that the take lacks keep their place in it."""
+    q = p
+    while q != first and np.linalg.norm(P[:, q] - P[:, parents[q]], axis=-1).max() < 1e-9:
+        q = int(parents[q])
+    axis = np.eye(3)["xyz".index(up)]
+    index = {n: j for j, n in enumerate(canonical)}
+    lat = (P[:, index["LeftUpLeg"]] - P[:, index["RightUpLeg"]]
+           if "LeftUpLeg" in index and "RightUpLeg" in index
+           else np.broadcast_to(np.eye(3)[0], P[:, 0].shape))
+    ahead = _unit(np.cross(lat, axis))
+    along = axis if q == first else _unit(P[:, q] - P[:, parents[q]])
+    side = ahead - np.sum(ahead * along, axis=-1, keepdims=True) * along
+    lost = np.linalg.norm(side, axis=-1) < 1e-6   # the bone along the heading: the up axis instead
+    side[lost] = (axis - np.sum(axis * along, axis=-1, keepdims=True) * along)[lost]
+    side = _unit(side)
+    return np.stack(np.broadcast_arrays(along, side, np.cross(along, side)), axis=-1)
+
+
+def _leaf_shapes(leaves: list[int], skeleton: Any, first: int, canonical: list[str], up: str,
+                 reference: Any) -> dict[int, np.ndarray]:
+    """Per joint the take lacks (with nothing below it that it has), its direction from its
+    parent in the parent's bone frame (:func:`_bone_frames`): averaged over a reference take's
+    frames (a foot's toes point ahead as the rig's own takes have them), else the rest pose's."""
+    from motionzoo.bvh.compare import rest_positions
+
+    P = rest_positions(skeleton)[None] if reference is None else reference.positions()
+    parents = np.asarray(skeleton.parents)
+    shapes = {}
+    for j in leaves:
+        p = int(parents[j])
+        d = P[:, j] - P[:, p]
+        keep = np.linalg.norm(d, axis=-1) > 1e-9
+        if not keep.any():
+            shapes[j] = np.zeros(3)
+            continue
+        F = _bone_frames(P, parents, p, first, canonical, up)
+        local = np.einsum("fij,fi->fj", F[keep], _unit(d[keep])).mean(axis=0)
+        shapes[j] = local / max(float(np.linalg.norm(local)), 1e-12)
     return shapes
 
 
@@ -215,9 +352,16 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
     Returns:
         A Motion on the target skeleton at the take's frame time, standing along ``target_up``.
 
+    Joints of the skeleton that the take's rig lacks are placed too: one between two joints
+    it has (CMU's ``LHipJoint``, ``LowerBack``, ``LowerNeck``) moves with them as one rigid piece
+    of the skeleton's rest pose; one with nothing below it that the take has (fingers, or toes of
+    a rig without them) keeps the angle to its parent's bone (and the figure's heading) that the
+    reference take, else the rest pose, gives it, with a warning naming them.
+
     Raises:
         RetargetError: a joint of the skeleton below its pelvis has no counterpart in the take
-            (the families' names do not cover it), or either rig has no legs to scale by.
+            and branches into parts that have one (a chest the take lacks: where its neck and
+            arms would hang is unknown), or either rig has no legs to scale by.
     """
     from motionzoo.bvh import positions_to_bvh
     from motionzoo.bvh.axes import resolve_up_axis, rotate_positions, up_rotation
@@ -258,8 +402,10 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
                          label=f"retarget: {where}")
     positions = rotate_positions(positions, up_rotation(up, target_up))
     rest = rest_positions(skeleton)
-    girdles = [g for g in _girdles(skeleton, canonical) if all(corr[j] is not None for j in g)]
-    shaped: dict[int, np.ndarray] = {}   # child -> its bone's direction, per frame
+    chains, leaves, _ = _uncovered(skeleton, corr, first, above)
+    members = {m: c for c, (_, ms) in chains.items() for m in ms}   # joint -> the chain's end
+    girdles = [g for g in _girdles(skeleton, canonical, corr) if all(corr[j] is not None for j in g)]
+    shaped: dict[int, np.ndarray] = {}   # child (or a chain's end) -> its direction, per frame
     if reference is not None and girdles:
         shapes = _girdle_shapes(reference, girdles)
         for b, left, right, middle in girdles:
@@ -267,15 +413,31 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
             R = _frames(positions, corr[b], corr[sides[0]], corr[sides[1]], corr[middle])
             for k in (left, right, middle):
                 shaped[k] = R @ shapes[k]
+    leaf_shapes = _leaf_shapes(leaves, skeleton, first, canonical, target_up, reference)
+    if leaves:
+        names = ", ".join(skeleton.names[j] for j in leaves)
+        held = "the rest pose" if reference is None else "the rig's reference take"
+        warnings.warn(f"retarget: {where} has no counterpart for {names}: placed at the angle to "
+                      f"their parent's bone that {held} holds them at", stacklevel=2)
     out = np.empty((positions.shape[0], skeleton.n_joints, 3))
+    turns: dict[int, np.ndarray] = {}   # chain end -> the rigid turn of its chain, per frame
     for j in range(skeleton.n_joints):   # parents first: each joint from its parent
         p = int(parents[j])
         if j == first:
             out[:, j] = positions[:, corr[j]] * (scale_tgt / scale_src)
         elif j in above:
             out[:, j] = rest[j]
-        elif corr[p] is None:   # beside the pelvis under a static root: held at its rest place
+        elif j in leaves:   # after the others: their frames need both thighs
+            continue
+        elif corr[p] is None and p in above:   # beside the pelvis under a static root: at rest
             out[:, j] = out[:, p] + skeleton.offsets[j]
+        elif j in members or j in chains:   # a piece between joints with counterparts: rigid
+            c = members.get(j, j)
+            a = chains[c][0]
+            if c not in turns:
+                along = shaped[c] if c in shaped else _unit(positions[:, corr[c]] - positions[:, corr[a]])
+                turns[c] = _align(_unit(rest[c] - rest[a]), along)
+            out[:, j] = out[:, a] + turns[c] @ (rest[j] - rest[a])
         elif j in shaped:
             out[:, j] = out[:, p] + lengths[j] * shaped[j]
         else:
@@ -285,6 +447,10 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
             rest_dir = offset / max(float(np.linalg.norm(offset)), 1e-12)
             unit = np.where(norm > 1e-9, along / np.maximum(norm, 1e-12), rest_dir)
             out[:, j] = out[:, p] + lengths[j] * unit
+    for j in leaves:   # parents first here too: a leaf's parent is placed, or a leaf before it
+        p = int(parents[j])
+        out[:, j] = out[:, p] + lengths[j] * np.einsum(
+            "fij,j->fi", _bone_frames(out, parents, p, first, canonical, target_up), leaf_shapes[j])
     # the reference: where its joints carry translation, so do these (bones as long as its)
     return positions_to_bvh(out, skeleton, frame_time=motion.frame_time,
                             reference=False if reference is None else reference)
