@@ -206,3 +206,20 @@ def test_a_run_shapes_other_rigs_takes_by_its_held_out_take(takes, bvh_dir, tmp_
         return np.linalg.norm(P[:, names.index("UpperLeg_L")] - P[:, names.index("UpperLeg_R")], axis=1)
 
     np.testing.assert_allclose(width(cmu), np.median(width(own)), rtol=1e-3)
+
+
+def test_the_least_turn_takes_each_direction_onto_the_other():
+    from motionzoo.data.retarget import _align
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(200, 3))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b = rng.normal(size=(200, 3))
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    b[:3] = -a[:3]   # opposite: a half turn
+    b[3] = a[3]      # the same: none
+    R = _align(a, b)
+    np.testing.assert_allclose(np.einsum("fij,fj->fi", R, a), b, atol=1e-12)
+    np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+    np.testing.assert_allclose(R[3], np.eye(3), atol=1e-12)
