@@ -11,7 +11,9 @@ Figures printed:
 - the ratio (median of the per-round ratios), and the per-frame ratio once the seed has run.
 
 - the bound: one frame of B sequences costs ``step_flops`` of matmuls; at the float32 matmul
-  peak measured in the same run that is ``B * peak / flops`` frames/s. The raw-weights
+  peak measured in the same run (in every round, beside the round's timings: the machine's
+  speed drifts; each round's share is its own, medians quoted) that is ``B * peak / flops``
+  frames/s. The raw-weights
   ``FrameStepper`` (what ``generate`` uses) and ``MotionModel.step`` are timed per frame after
   the seed and the stepper's one-off set-up (printed on its own), as a percentage of that bound
   (target >= 75%); the GEMM path each layer's step
@@ -116,33 +118,41 @@ def main() -> None:
     print(f"ratio stateful/window: {med(ratios):.1f}x (median of per-round ratios; "
           f"{b / per_step / fps_w:.0f}x per frame after the seed; target >= 50x)")
 
-    # the stepper (raw-weights path) against MotionModel.step, per frame after the seed
-    peak = measure_matmul_peak()
+    # the stepper (raw-weights path) against MotionModel.step, per frame after the seed; the
+    # peak and the stepper's own products are timed in every round beside it (the machine's GEMM
+    # speed drifts from minute to minute), each round's shares are its own, medians quoted
     flops = step_flops(model, b)
-    bound = b * peak * 1e9 / flops
     slow_from_model = synthesis.FrameStepper.from_model
-    t_fast, t_keras = [], []
+    t_fast, t_keras, peaks, gemms = [], [], [], []
     for _ in range(args.rounds):
+        peaks.append(measure_matmul_peak(quiet=True))
+        gemms.append(gemm_seconds_per_frame(model, b))
         t_fast.append(_per_frame(model, seed, ns))
         synthesis.FrameStepper.from_model = classmethod(lambda cls, *a, **k: None)
         try:
             t_keras.append(_per_frame(model, seed, ns))
         finally:
             synthesis.FrameStepper.from_model = slow_from_model
+    peak = med(peaks)
+    bound = b * peak * 1e9 / flops
+    bounds = [b * p_ * 1e9 / flops for p_ in peaks]
     fast, slow = b / med(t_fast), b / med(t_keras)
-    gemm_s = gemm_seconds_per_frame(model, b)
-    print(f"matmul peak (2048^3 float32, the best path after warm-up, same run): {peak:.0f} GFLOP/s; "
-          f"one frame of {b} sequences = {flops / 1e9:.2f} GFLOP -> bound {bound:.0f} frames/s")
-    print(f"per frame after the seed: FrameStepper {fast:.0f} frames/s ({100 * fast / bound:.0f}% of the "
-          f"bound; target >= 75%), MotionModel.step {slow:.0f} frames/s ({100 * slow / bound:.0f}%); "
-          f"stepper / step {fast / slow:.2f}x")
+    share = med((b / t) / bd for t, bd in zip(t_fast, bounds))
+    share_slow = med((b / t) / bd for t, bd in zip(t_keras, bounds))
+    print(f"matmul peak (2048^3 float32, the best path after warm-up, timed in every round): {peak:.0f} "
+          f"GFLOP/s (median; {min(peaks):.0f}-{max(peaks):.0f}); one frame of {b} sequences = "
+          f"{flops / 1e9:.2f} GFLOP -> bound {bound:.0f} frames/s")
+    print(f"per frame after the seed: FrameStepper {fast:.0f} frames/s ({100 * share:.0f}% of the "
+          f"bound; target >= 75%), MotionModel.step {slow:.0f} frames/s ({100 * share_slow:.0f}%); "
+          f"stepper / step {med(k / f for f, k in zip(t_fast, t_keras)):.2f}x (medians of the rounds')")
     setup = min(_time(lambda: synthesis.FrameStepper.from_model(model, b)) for _ in range(3))
     print(f"FrameStepper set-up (its weights packed once per generate call): {setup * 1e3:.0f} ms")
-    if gemm_s is not None:
+    if gemms[0] is not None:
+        gemm_s = med(gemms)
         same = b / gemm_s
         print(f"same-shape GEMM bound (the stepper's own products alone, {gemm_s * 1e3:.2f} ms a frame): "
-              f"{same:.0f} frames/s = {100 * same / bound:.0f}% of the peak bound; FrameStepper "
-              f"{100 * fast / same:.0f}% of it")
+              f"{same:.0f} frames/s = {100 * med((b / g) / bd for g, bd in zip(gemms, bounds)):.0f}% of the "
+              f"peak bound; FrameStepper {100 * med(g / t for g, t in zip(gemms, t_fast)):.0f}% of it")
     if args.long:
         t = _time(lambda: generate(model, seed, args.long, mode="stateful", verbose=0))
         out = generate(model, seed[:2], 8, mode="stateful", verbose=0)
@@ -178,14 +188,15 @@ def _per_frame(model, seed, n: int) -> float:
     return max(tn - t2, 1e-9) / (n - 2)
 
 
-def measure_matmul_peak(n: int = 2048, reps: int = 7) -> float:
+def measure_matmul_peak(n: int = 2048, reps: int = 7, quiet: bool = False) -> float:
     """GFLOP/s of a large float32 matmul on the best path here (``mm`` or oneDNN; MKL's ``mm``
     runs its AVX2 code on AMD's AVX-512 parts): the best of ``reps`` after a warm-up (as
     benchmarks/recurrent.py; a cold median reads the peak low)."""
     from motionzoo.models.layers import _gemm
 
     rates = _gemm.matmul_rates(n, n, n, reps=reps)
-    print("matmul rates at 2048^3 (GFLOP/s): " + ", ".join(f"{p} {r:.0f}" for p, r in rates.items()))
+    if not quiet:
+        print("matmul rates at 2048^3 (GFLOP/s): " + ", ".join(f"{p} {r:.0f}" for p, r in rates.items()))
     return max(rates.values())
 
 
