@@ -223,3 +223,27 @@ def test_the_least_turn_takes_each_direction_onto_the_other():
     np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
     np.testing.assert_allclose(R[3], np.eye(3), atol=1e-12)
+
+
+def test_every_rig_onto_every_rig(bvh_dir):
+    """All the rigs beside the project, each carried onto each (by the target's own take as the
+    reference): every frame finite, the target's joints, and every bone that is rigid in the
+    target's own take one length throughout."""
+    import warnings
+
+    from conftest import REAL_FAMILIES
+
+    takes = [read_bvh(bvh_dir / rel)[:40] for rel, _ in REAL_FAMILIES]
+    for source in takes:
+        for target in takes:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)   # the joints a rig lacks, named
+                out = retarget(source, target.skeleton, reference=target)
+            P = out.positions()
+            assert list(out.skeleton.names) == list(target.skeleton.names) and np.isfinite(P).all()
+            lengths, _ = _bones(P, target.skeleton)
+            own, _ = _bones(target.positions(), target.skeleton)
+            height = np.ptp(P[0], axis=0).max()
+            rigid = np.ptp(own, axis=0) < 1e-5 * height   # not Bandai-Namco's Hips: the path, from joint_Root
+            assert rigid.sum() >= len(rigid) - 1
+            assert np.ptp(lengths[:, rigid], axis=0).max() < 1e-5 * height
