@@ -277,7 +277,7 @@ def _param_count(name: str, width: bool = False) -> int | tuple[int, int]:
     return (count, int(model.input_dim)) if width else count
 
 
-def _shorten(text: str, width: int = 600) -> str:
+def _shorten(text: str, width: int = 1000) -> str:
     """``text`` on one line of at most about ``width`` characters, cut in the middle (at word
     boundaries, marked ``[...]``), so that its end, where messages say what to do, stays."""
     text = " ".join(str(text).split())
@@ -1137,7 +1137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             message = str(error) or type(error).__name__
         first = message.strip().splitlines()[0] if message.strip() else type(error).__name__
-        print(f"motionzoo {args.command}: error: {_shorten(first, 600)}", file=sys.stderr)
+        print(f"motionzoo {args.command}: error: {_shorten(first)}", file=sys.stderr)
         return 1
 
 

@@ -49,7 +49,7 @@ def test_errors_keep_their_fix_hint(bvh_dir, mixed, tmp_path, capsys):
     rc = main(["train", "lstm1_small", "--data", *mixed, "--out", str(tmp_path / "b"), "--joints",
                "shared", "--verbose", "0", *TINY])
     err = capsys.readouterr().err.strip()
-    assert rc == 1 and " [...] " in err and len(err.split("error: ", 1)[1]) <= 600
+    assert rc == 1 and " [...] " in err and len(err.split("error: ", 1)[1]) <= 1000
     assert "would keep only 3 of the 31 joints of" in err
     assert err.endswith("or pass min_shared=0 (--min-shared 0) to keep these 3 joints")
 
