@@ -765,9 +765,13 @@ def cmd_generate(args: argparse.Namespace) -> int:
         message = message.replace("seed Motion", args.seed)   # a --joint-map-renamed seed
         if "different skeleton" in message:
             message = message.replace("from the model's", f"from the model in {source}")
+            own = "(a preset's: motionzoo.presets.preset_seed(name))"
             if args.preset is not None:   # the clip the preset ships is one of its skeleton
-                message = message.replace("(a preset's: motionzoo.presets.preset_seed(name))",
-                                          "(leave out --seed for the preset's own clip)")
+                message = message.replace(own, "(leave out --seed for the preset's own clip)")
+            elif Path(args.run).is_dir():   # without --seed: the run's first held-out take
+                message = message.replace(own, "(leave out --seed for the run's first held-out take)")
+            else:
+                message = message.replace(own, "(one of the takes it was trained on)")
             # on the command line, its options rather than the Python calls
             message = message.replace(" (motionzoo.retarget(seed, model), --retarget)",
                                       " (--retarget)")

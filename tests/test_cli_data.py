@@ -83,6 +83,7 @@ def test_train_with_a_joint_map_then_generate_and_evaluate_with_it(bvh_dir, mixe
     assert main(["generate", str(run), "--seed", few, "--frames", "5", "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip()
     assert f"{few} has a different skeleton from the model in {run}: it lacks joints" in err
+    assert "(leave out --seed for the run's first held-out take)" in err and "preset_seed" not in err
     assert err.endswith("--joint-map map.yaml), or train a model on this skeleton (motionzoo train ENTRY "
                         "--data FILES)")
     # a bad map file: one line naming the file and the key
