@@ -57,7 +57,7 @@ def main() -> None:
     for name, start in SEEDS:
         take = read_bvh(DATA / name)
         shaped = retarget(take, model, where=name)
-        plain = retarget(take, model.conventions.skeleton, where=name)
+        plain = retarget(take, model, reference=False, where=name)
         print(f"| {name} | {start} | retargeted | {_figures(model, shaped, args.frames, start)} |")
         print(f"| {name} | {start} | directions only | {_figures(model, plain, args.frames, start)} |")
 

@@ -59,8 +59,10 @@ def test_a_cmu_take_gets_the_models_bones_and_pelvis_shape_and_a_scaled_path(mod
     width = np.linalg.norm(P[:, names.index("UpperLeg_L")] - P[:, names.index("UpperLeg_R")], axis=1)
     want = np.linalg.norm(clip[:, names.index("UpperLeg_L")] - clip[:, names.index("UpperLeg_R")], axis=1)
     np.testing.assert_allclose(width, want.mean(), rtol=1e-3)
-    plain = retarget(take, sk).positions()
+    plain = retarget(take, sk, reference=False).positions()   # the take's rig's girdles
     assert np.linalg.norm(plain[0, names.index("UpperLeg_L")] - plain[0, names.index("UpperLeg_R")]) < 9
+    # a bare skeleton (a model fitted in Python has no clip): its rest pose has the same girdles
+    np.testing.assert_allclose(retarget(take, sk).positions(), P, atol=1e-4)
     # the path: CMU's hips, scaled by the ratio of the legs (units included), the ground kept
     src = take.positions()
     travel = np.linalg.norm(P[-1, 1, [0, 2]] - P[0, 1, [0, 2]])
@@ -156,8 +158,10 @@ def test_a_take_onto_a_cmu_skeleton_places_the_joints_its_rig_lacks(takes):
     # the pelvis as the CMU reference has it (by the take's alone: Bandai-Namco's wider hips)
     def width(P):
         return np.linalg.norm(P[:, names.index("LeftUpLeg")] - P[:, names.index("RightUpLeg")], axis=1)
-    np.testing.assert_allclose(width(P), np.median(width(cmu.positions())), rtol=0.01)
-    assert np.median(width(retarget(take, sk).positions())) > 1.5 * np.median(width(cmu.positions()))
+    own = np.median(width(cmu.positions()))
+    np.testing.assert_allclose(width(P), own, rtol=0.01)
+    assert np.median(width(retarget(take, sk, reference=False).positions())) > 1.5 * own
+    np.testing.assert_allclose(width(retarget(take, sk).positions()), own, rtol=0.02)   # CMU's rest pose
     # the path: Bandai-Namco's hips scaled by the legs (centimetres to CMU's units)
     src = take.positions()[:, list(take.skeleton.names).index("Hips")]
     ratio = P[:, 0] / src
@@ -247,3 +251,19 @@ def test_every_rig_onto_every_rig(bvh_dir):
             rigid = np.ptp(own, axis=0) < 1e-5 * height   # not Bandai-Namco's Hips: the path, from joint_Root
             assert rigid.sum() >= len(rigid) - 1
             assert np.ptp(lengths[:, rigid], axis=0).max() < 1e-5 * height
+
+
+def test_a_model_built_in_python_shapes_by_its_rigs_rest_pose(takes, bvh_dir):
+    folder = bvh_dir / "bandai_namco_dataset1"
+    files = [str(folder / f"dataset-1_walk_{s}_001.bvh") for s in ("normal", "happy", "old", "proud")]
+    train, _, _ = motionzoo.runs.make_splits(motionzoo.model_config("lstm1_small"), files)
+    model = motionzoo.build("lstm1_small", dataset=train, units=8)
+    assert getattr(model, "reference_clip", None) is None   # no clip: the skeleton's rest pose
+    names = list(model.conventions.skeleton.names)
+
+    def width(P):
+        return np.linalg.norm(P[:, names.index("UpperLeg_L")] - P[:, names.index("UpperLeg_R")], axis=1)
+
+    clip = read_bvh(preset_seed(PRESET)).positions()
+    P = retarget(read_bvh(takes["cmu"])[:240], model).positions()
+    np.testing.assert_allclose(width(P), np.median(width(clip)), rtol=1e-3)   # not CMU's 7.5 cm

@@ -14,8 +14,9 @@ skeleton, frame by frame:
   direction the take's corresponding bone points in that frame (the take's joints between two
   counterparts, such as CMU's ``LHipJoint``, drop out of the direction); where the limbs branch
   off (pelvis to thighs and spine, chest to clavicles and neck) the bones keep the shape they
-  have in a ``reference`` take of the target rig, turned as the take's pelvis and chest turn,
-  since rigs place their hip and shoulder joints differently;
+  have in a ``reference`` take of the target rig (else in its rest pose: the same shape where
+  the girdle's bones hang from one joint), turned as the take's pelvis and chest turn, since
+  rigs place their hip and shoulder joints differently;
 - target joints above the pelvis (Bandai-Namco's static ``joint_Root``) stay at their rest
   position;
 - target joints the take's rig lacks: one between two joints it has (a CMU target's
@@ -243,15 +244,16 @@ def _apart(P: np.ndarray, skeleton: Any, corr: list, left: int, right: int) -> t
     return left, right
 
 
-def _girdle_shapes(reference: Any, girdles: list) -> dict[int, np.ndarray]:
+def _girdle_shapes(P: np.ndarray, skeleton: Any, girdles: list) -> dict[int, np.ndarray]:
     """Per child of a girdle, the direction of its bone in the girdle's frame, averaged over the
-    reference take's frames (the target rig's own shape of its pelvis and shoulders)."""
-    P = reference.positions()
+    frames of ``P``, positions on ``skeleton`` (the target rig's own shape of its pelvis and
+    shoulders: a take of it, or its rest pose, which holds the same shape where the girdle's
+    bones hang from one joint)."""
     shapes = {}
-    identity = list(range(reference.skeleton.n_joints))
+    identity = list(range(skeleton.n_joints))
     for b, left, right, middle in girdles:
         kids = (left, right, middle)
-        R = _frames(P, b, *_apart(P, reference.skeleton, identity, left, right), middle)
+        R = _frames(P, b, *_apart(P, skeleton, identity, left, right), middle)
         for k in kids:
             d = P[:, k] - P[:, b]
             d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
@@ -343,10 +345,12 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
         target_up: the up axis of the target's motion (default the model's, else ``"y"``).
         reference: a take on the target skeleton (a preset's seed clip, a training take),
             standing along ``target_up``: the bones where the limbs branch off (pelvis to thighs
-            and spine, chest to clavicles and neck) then keep its shape, turned with the take's
+            and spine, chest to clavicles and neck) keep its shape, turned with the take's
             pelvis and chest, instead of the take's rig's (CMU's hips sit lower and closer
-            together: a Bandai-Namco preset seeded with them crouches). None: every bone follows
-            the take's direction.
+            together: a Bandai-Namco preset seeded with them crouches), and joints the take
+            lacks its angles. None: the model's ``reference_clip``, else the target skeleton's
+            rest pose, which has the same girdles (a model fitted in Python has no clip).
+            False: every bone follows the take's direction (the take's rig's girdles).
         where: the take's name in messages (default ``"the take"``).
 
     Returns:
@@ -369,7 +373,8 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
 
     skeleton, model_up, model_reference = _model_target(target)
     target_up = target_up or model_up or "y"
-    reference = model_reference if reference is None else reference
+    directions_only = reference is False
+    reference = (model_reference if reference is None else reference) if not directions_only else None
     where = where or "the take"
     src = motion.skeleton
     corr, first, above, missing = _coverage(src.names, skeleton)
@@ -406,8 +411,9 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
     members = {m: c for c, (_, ms) in chains.items() for m in ms}   # joint -> the chain's end
     girdles = [g for g in _girdles(skeleton, canonical, corr) if all(corr[j] is not None for j in g)]
     shaped: dict[int, np.ndarray] = {}   # child (or a chain's end) -> its direction, per frame
-    if reference is not None and girdles:
-        shapes = _girdle_shapes(reference, girdles)
+    if girdles and not directions_only:
+        shapes = (_girdle_shapes(rest[None], skeleton, girdles) if reference is None else
+                  _girdle_shapes(reference.positions(), reference.skeleton, girdles))
         for b, left, right, middle in girdles:
             sides = _apart(positions, skeleton, corr, left, right)
             R = _frames(positions, corr[b], corr[sides[0]], corr[sides[1]], corr[middle])
