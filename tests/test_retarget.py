@@ -91,8 +91,12 @@ def test_the_preset_continues_a_retargeted_take_upright(model, takes, which):
     assert 80 < np.median(hips) < 100 and hips.min() > 70, (np.median(hips), hips.min())
 
 
-def test_retarget_is_public():
+def test_retarget_is_public_and_takes_a_path(model, takes):
     assert motionzoo.retarget is retarget and "retarget" in motionzoo.__all__
+    np.testing.assert_array_equal(motionzoo.retarget(str(takes["cmu"]), model).positions(),
+                                  retarget(read_bvh(takes["cmu"]), model).positions())
+    with pytest.warns(UserWarning, match=f"^retarget: {takes['mocapbank']} has no counterpart for Toes_L"):
+        retarget(takes["mocapbank"], model)   # a Path: named in messages
 
 
 def _without(take, name: str):

@@ -38,6 +38,7 @@ Example:
 """
 from __future__ import annotations
 
+import os
 import warnings
 from typing import Any, Sequence
 
@@ -337,7 +338,8 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
     skeleton.
 
     Args:
-        motion: the take, a :class:`~motionzoo.bvh.Motion` (e.g. ``read_bvh(path)``).
+        motion: the take: a :class:`~motionzoo.bvh.Motion` (e.g. ``read_bvh(path)[120:360]``) or
+            the path of a BVH file.
         target: the rig to carry it to: a :class:`~motionzoo.bvh.Skeleton`, or a model carrying
             conventions (its skeleton and up axis; its ``reference_clip`` as ``reference``:
             ``motionzoo.load`` gives a preset its shipped clip, a run its first held-out take).
@@ -375,6 +377,11 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
     target_up = target_up or model_up or "y"
     directions_only = reference is False
     reference = (model_reference if reference is None else reference) if not directions_only else None
+    if isinstance(motion, (str, os.PathLike)):
+        from motionzoo.bvh import read_bvh
+
+        where = where or str(motion)
+        motion = read_bvh(motion)
     where = where or "the take"
     src = motion.skeleton
     corr, first, above, missing = _coverage(src.names, skeleton)
