@@ -75,7 +75,7 @@ def retarget_joints(source: Sequence[str], target: Sequence[str]) -> list[int | 
 def _coverage(source: Sequence[str], skeleton: Any) -> tuple[list, int | None, set, list[str]]:
     """``(counterparts, pelvis, the pelvis and its ancestors, target joints that cannot be
     placed)``: a joint without a counterpart is placed where it lies on one chain between
-    joints with counterparts, or, with nothing below it that has one, at its rest angle to its
+    joints with counterparts, or, with nothing below it that has one, at its angle to its
     parent's bone (:func:`_uncovered`); one that branches (a chest the take lacks) cannot."""
     corr = retarget_joints(source, skeleton.names)
     canonical = _canonical(skeleton.names, "the skeleton")
@@ -101,7 +101,8 @@ def _uncovered(skeleton: Any, corr: list, first: int, above: set) -> tuple[dict,
     none to ``(anchor, members)``: its nearest ancestor with one and the joints between (CMU's
     ``LHipJoint``, ``LowerBack``, ``LowerNeck``), carried as one rigid piece along the take's
     anchor-to-joint direction. ``leaves``: joints with no counterpart anywhere below (CMU's
-    fingers, toes a take lacks), kept at their rest angle to their parent's bone. ``refused``:
+    fingers, toes a take lacks), kept at their angle to their parent's bone (:func:`_leaf_shapes`).
+    ``refused``:
     joints without one that branch into several parts that have one."""
     parents = np.asarray(skeleton.parents)
     n = skeleton.n_joints
