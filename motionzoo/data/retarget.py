@@ -102,8 +102,7 @@ def _uncovered(skeleton: Any, corr: list, first: int, above: set) -> tuple[dict,
     ``LHipJoint``, ``LowerBack``, ``LowerNeck``), carried as one rigid piece along the take's
     anchor-to-joint direction. ``leaves``: joints with no counterpart anywhere below (CMU's
     fingers, toes a take lacks), kept at their angle to their parent's bone (:func:`_leaf_shapes`).
-    ``refused``:
-    joints without one that branch into several parts that have one."""
+    ``refused``: joints without one that branch into several parts that have one."""
     parents = np.asarray(skeleton.parents)
     n = skeleton.n_joints
     below: list[set[int]] = [set() for _ in range(n)]   # covered joints reached through uncovered ones
