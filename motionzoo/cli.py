@@ -1043,9 +1043,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "writes z)")
     _add_joint_map(p, " for the seed (default: the run's map)")
     p.add_argument("--retarget", action="store_true",
-                   help="carry a seed of another rig (CMU, Mixamo, LAFAN1) over to the model's "
-                        "skeleton by bone directions, so a preset continues it; written on the "
-                        "model's skeleton (motionzoo.data.retarget)")
+                   help="carry a seed of another rig (CMU, Mixamo, LAFAN1, Unreal Engine) over to "
+                        "the model's skeleton by bone directions, so a preset continues it; written "
+                        "on the model's skeleton (motionzoo.retarget)")
     p.add_argument("--no-seed", dest="include_seed", action="store_false",
                    help="write only the generated frames (default: seed, then generated)")
     p.set_defaults(func=cmd_generate)

@@ -65,3 +65,37 @@ def synthetic_paths(tmp_path_factory) -> list[str]:
     """Four small synthetic BVH takes (400 frames, seed 1), made once per test module."""
     return [str(p) for p in motionzoo.datasets.make_synthetic(
         tmp_path_factory.mktemp("synth"), n_files=4, n_frames=400, seed=1)]
+
+
+#: Unreal Engine 4's SK_Mannequin as BVH exporters write it (centimetres, Y up): a root that
+#: carries the motion (the pelvis has rotations only), twist bones beside the limbs, an IK bone
+#: under the root; the mannequin's proportions, rounded
+UNREAL4 = [("root", None, (0, 0, 0)), ("pelvis", "root", (0, 96, 0)), ("spine_01", "pelvis", (0, 10, 0)),
+           ("spine_02", "spine_01", (0, 12, 0)), ("spine_03", "spine_02", (0, 14, 0)),
+           ("clavicle_l", "spine_03", (4, 12, 0)), ("upperarm_l", "clavicle_l", (15, 0, 0)),
+           ("lowerarm_l", "upperarm_l", (28, 0, 0)), ("hand_l", "lowerarm_l", (26, 0, 0)),
+           ("index_01_l", "hand_l", (10, 0, 2)), ("thumb_01_l", "hand_l", (3, 0, 4)),
+           ("lowerarm_twist_01_l", "lowerarm_l", (13, 0, 0)),
+           ("upperarm_twist_01_l", "upperarm_l", (7, 0, 0)),
+           ("clavicle_r", "spine_03", (-4, 12, 0)), ("upperarm_r", "clavicle_r", (-15, 0, 0)),
+           ("lowerarm_r", "upperarm_r", (-28, 0, 0)), ("hand_r", "lowerarm_r", (-26, 0, 0)),
+           ("neck_01", "spine_03", (0, 16, 0)), ("head", "neck_01", (0, 9, 0)),
+           ("thigh_l", "pelvis", (9, -4, 0)), ("calf_l", "thigh_l", (0, -43, 0)),
+           ("calf_twist_01_l", "calf_l", (0, -20, 0)), ("foot_l", "calf_l", (0, -42, 0)),
+           ("ball_l", "foot_l", (0, -6, 14)), ("thigh_twist_01_l", "thigh_l", (0, -20, 0)),
+           ("thigh_r", "pelvis", (-9, -4, 0)), ("calf_r", "thigh_r", (0, -43, 0)),
+           ("foot_r", "calf_r", (0, -42, 0)), ("ball_r", "foot_r", (0, -6, 14)),
+           ("ik_foot_root", "root", (0, 0, 0))]
+
+
+def unreal4_skeleton():
+    """The :data:`UNREAL4` skeleton (a ``motionzoo.bvh.Skeleton``)."""
+    import numpy as np
+
+    from motionzoo.bvh.skeleton import Skeleton
+
+    names = [n for n, _, _ in UNREAL4]
+    rotations = ("Zrotation", "Xrotation", "Yrotation")
+    channels = [("Xposition", "Yposition", "Zposition", *rotations)] + [rotations] * (len(names) - 1)
+    return Skeleton(names, [names.index(p) if p else -1 for _, p, _ in UNREAL4],
+                    np.array([o for _, _, o in UNREAL4], dtype=float), channels)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -85,6 +86,14 @@ def _files(bvh_dir: Path, tmp: Path) -> list[dict]:
     cmu = str(bvh_dir / "cmu_fairmotion/01_01.bvh")
     assert main(["generate", "--preset", "lstm3_long_small", "--seed", cmu,
                  "--retarget", "--frames", str(FRAMES), "--out", str(retargeted)]) == 0
+    # a Bandai-Namco take carried onto Unreal's mannequin (the root carries the path)
+    from conftest import unreal4_skeleton
+    from motionzoo.data.retarget import retarget
+
+    ue4 = tmp / "retargeted_unreal4.bvh"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)   # fingers and twist bones it lacks
+        write_bvh(ue4, retarget(read_bvh(bvh_dir / REAL_FAMILIES[0][0])[:FRAMES], unreal4_skeleton()))
     # a Z-up seed (as Blender exports one): continued and written back Z-up
     take = read_bvh(bvh_dir / REAL_FAMILIES[0][0])
     R = up_rotation("y", "z")
@@ -99,7 +108,8 @@ def _files(bvh_dir: Path, tmp: Path) -> list[dict]:
                "up": "y"},
               {"kind": "generated, Z-up seed", "family": "bandai (preset)", "path": str(zgen), "up": "z"},
               {"kind": "generated, retargeted CMU seed (CLI)", "family": "bandai (preset)",
-               "path": str(retargeted), "up": "y"}]
+               "path": str(retargeted), "up": "y"},
+              {"kind": "retargeted", "family": "unreal4 (from bandai)", "path": str(ue4), "up": "y"}]
     for item in items:
         item["export"] = str(Path(item["path"]).with_name(Path(item["path"]).stem + "_blender.bvh"))
     return items

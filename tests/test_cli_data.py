@@ -44,7 +44,7 @@ def test_errors_keep_their_fix_hint(bvh_dir, mixed, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert rc == 1 and err.startswith("motionzoo train: error: 1 file(s) do not share the skeleton of ")
     assert "First difference, in " in err and "Pass joints='shared' (--joints shared)" in err
-    assert err.endswith("(CMU, Mixamo, Bandai-Namco, LAFAN1) onto one set.")
+    assert err.endswith("(CMU, Mixamo, Bandai-Namco, LAFAN1, Unreal Engine) onto one set.")
     # the shared-joints refusal is longer than a line: cut in the middle, its hint kept
     rc = main(["train", "lstm1_small", "--data", *mixed, "--out", str(tmp_path / "b"), "--joints",
                "shared", "--verbose", "0", *TINY])

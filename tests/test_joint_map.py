@@ -14,6 +14,7 @@ from motionzoo.data.joint_map import (
     builtin_joint_maps,
     canonical_joint_names,
     map_onto,
+    map_to,
     resolve_joint_map,
 )
 from motionzoo.data.sources import load_source
@@ -43,7 +44,7 @@ def family_files(bvh_dir):
 
 def test_every_builtin_target_is_canonical_and_every_family_is_recognised(family_files):
     canonical = set(canonical_joint_names())
-    assert builtin_joint_maps() == ["auto", "mixamo", "bandai_namco", "cmu", "lafan1"]
+    assert builtin_joint_maps() == ["auto", "mixamo", "bandai_namco", "cmu", "lafan1", "unreal"]
     auto = resolve_joint_map("auto")
     expected = {"bandai_namco": "bandai_namco", "cmu_biped": "cmu_biped",
                 "cmu_motionbuilder": "cmu_motionbuilder", "xia": "cmu_motionbuilder",
@@ -164,7 +165,7 @@ def test_bad_map_files_name_the_file_and_the_key(tmp_path, text, expected):
 
 def test_unknown_names_and_missing_files_say_what_is_accepted(tmp_path):
     with pytest.raises(JointMapError, match="unknown joint map 'cmu31': expected one of auto, mixamo, "
-                                            "bandai_namco, cmu, lafan1, or a YAML file"):
+                                            "bandai_namco, cmu, lafan1, unreal, or a YAML file"):
         resolve_joint_map("cmu31")
     with pytest.raises(JointMapError, match=r"joint map .*nope.yaml: the file does not exist"):
         resolve_joint_map(str(tmp_path / "nope.yaml"))
@@ -212,3 +213,37 @@ def test_map_onto_renames_one_cmu_naming_onto_the_other_and_refuses_other_rigs(f
     # another rig: the Bandai-Namco skeleton gives no CMU finger joints; the 19-joint one no toes
     assert map_onto(read_bvh(family_files["bandai_namco"]).skeleton.names, biped.names) is None
     assert map_onto(read_bvh(family_files["mocapbank"]).skeleton.names, biped.names) is None
+
+
+#: Unreal Engine's mannequins as exporters write them: UE4's SK_Mannequin, UE5's Manny (five
+#: spine and two neck joints), twist and IK bones beside the limbs
+UE4 = ["root", "pelvis", "spine_01", "spine_02", "spine_03", "clavicle_l", "upperarm_l", "lowerarm_l",
+       "hand_l", "index_01_l", "thumb_01_l", "lowerarm_twist_01_l", "upperarm_twist_01_l", "clavicle_r",
+       "upperarm_r", "lowerarm_r", "hand_r", "neck_01", "head", "thigh_l", "calf_l", "calf_twist_01_l",
+       "foot_l", "ball_l", "thigh_twist_01_l", "thigh_r", "calf_r", "foot_r", "ball_r", "ik_foot_root"]
+UE5 = ["root", "pelvis", "spine_01", "spine_02", "spine_03", "spine_04", "spine_05", "neck_01", "neck_02",
+       "head", "clavicle_l", "upperarm_l", "lowerarm_l", "hand_l", "pinky_03_l", "clavicle_r", "upperarm_r",
+       "lowerarm_r", "hand_r", "thigh_l", "calf_l", "foot_l", "ball_l", "thigh_r", "calf_r", "foot_r",
+       "ball_r"]
+
+
+def test_unreal_mannequins_are_a_known_family():
+    auto = resolve_joint_map("auto")
+    new, variant = auto.rename(UE4)
+    assert variant == "unreal4"
+    assert new[:10] == ["Root", "Hips", "Spine", "Spine1", "Spine2", "LeftShoulder", "LeftArm", "LeftForeArm",
+                        "LeftHand", "LeftHandIndex1"]
+    assert set(LIMBS) | {"Hips", "Spine2", "Neck", "Head"} <= set(new)
+    # twist and IK bones keep their names; everything else is canonical
+    assert sorted(set(new) - set(canonical_joint_names())) == sorted(
+        ["lowerarm_twist_01_l", "upperarm_twist_01_l", "calf_twist_01_l", "thigh_twist_01_l", "ik_foot_root"])
+    new, variant = auto.rename(UE5)
+    assert variant == "unreal5"
+    assert new[:10] == ["Root", "Hips", "Spine", "spine_02", "spine_03", "Spine1", "Spine2", "LowerNeck",
+                        "Neck", "Head"]
+    assert resolve_joint_map("unreal").rename(UE4)[1] == "unreal4"
+    # a model of Bandai-Namco's names takes a seed of UE4's (its Spine is the joint below the chest)
+    bandai = ["joint_Root", "Hips", "Spine", "Chest", "Neck", "Head", "UpperLeg_L", "LowerLeg_L", "Foot_L"]
+    assert map_to(UE4, bandai) == {"root": "joint_Root", "pelvis": "Hips", "spine_02": "Spine",
+                                   "spine_03": "Chest", "neck_01": "Neck", "head": "Head",
+                                   "thigh_l": "UpperLeg_L", "calf_l": "LowerLeg_L", "foot_l": "Foot_L"}

@@ -271,3 +271,36 @@ def test_a_model_built_in_python_shapes_by_its_rigs_rest_pose(takes, bvh_dir):
     clip = read_bvh(preset_seed(PRESET)).positions()
     P = retarget(read_bvh(takes["cmu"])[:240], model).positions()
     np.testing.assert_allclose(width(P), np.median(width(clip)), rtol=1e-3)   # not CMU's 7.5 cm
+
+
+def test_an_unreal_mannequin_take_goes_both_ways(model, takes, tmp_path):
+    import warnings
+
+    from conftest import unreal4_skeleton
+
+    ue4 = unreal4_skeleton()
+    take = read_bvh(takes["bandai"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)   # fingers and twist bones Bandai-Namco lacks
+        ue = retarget(take, ue4)
+    path = tmp_path / "ue4.bvh"
+    write_bvh(path, ue)
+    ue = read_bvh(path)
+    P, names = ue.positions(), list(ue4.names)
+    # the root carries the path (the pelvis has no position channels): on the ground, under the pelvis
+    root, pelvis = P[:, names.index("root")], P[:, names.index("pelvis")]
+    np.testing.assert_allclose(pelvis - root, np.broadcast_to([0, 96, 0], root.shape), atol=1e-4)
+    assert np.ptp(root[:, 2]) > 100
+    # a twist bone on its limb's bone, where its OFFSET puts it
+    for twist, a, b, at in (("upperarm_twist_01_l", "upperarm_l", "lowerarm_l", 7 / 28),
+                            ("calf_twist_01_l", "calf_l", "foot_l", 20 / 42)):
+        np.testing.assert_allclose(P[:, names.index(twist)],
+                                   P[:, names.index(a)] + at * (P[:, names.index(b)] - P[:, names.index(a)]),
+                                   atol=1e-4)
+    # back onto Bandai-Namco's rig: the take it came from
+    np.testing.assert_allclose(retarget(ue, take.skeleton).positions(), take.positions(), atol=1e-3)
+    # the preset continues it, retargeted or as a seed whose names the Unreal map gives it
+    hips = list(model.conventions.skeleton.names).index("Hips")
+    for seed in (motionzoo.retarget(str(path), model), str(path)):
+        generated = motionzoo.generate(model, seed, 120).positions()
+        assert 80 < np.median(generated[:, hips, 1]) < 100

@@ -50,6 +50,22 @@ def test_detects_every_family_in_every_orientation(bvh_dir, rel, axis):
     assert detect_up_axis(pos, sk.parents)[0] == axis
 
 
+@pytest.mark.parametrize("axis", ["y", "z", "-z"])
+def test_detects_an_unreal_mannequin_whose_root_branches_into_ik_bones(bvh_dir, axis):
+    import warnings
+
+    from conftest import unreal4_skeleton
+    from motionzoo.data.retarget import retarget
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        ue = retarget(read_bvh(bvh_dir / BANDAI)[:60], unreal4_skeleton())
+    pos = rotate_positions(ue.positions(), up_rotation("y", axis))
+    # its root (on the ground) branches into the pelvis and ik_foot_root: by names, the pelvis
+    # is found and the IK bone is no foot (before: "-z" for a Y-up take)
+    assert detect_up_axis(pos, ue.skeleton.parents, ue.skeleton.names)[0] == axis
+
+
 def test_undetectable_axis_says_which_option(bvh_dir):
     motion = read_bvh(bvh_dir / BANDAI)
     sk = motion.skeleton

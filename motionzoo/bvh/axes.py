@@ -138,11 +138,22 @@ def _deepest(j: int, children: list[list[int]]) -> int:
 _FOOT_WORDS = ("foot", "toe", "ankle")
 
 
+def _descendants(j: int, children: list[list[int]]) -> set[int]:
+    out, todo = set(), list(children[j])
+    while todo:
+        k = todo.pop()
+        out.add(k)
+        todo += children[k]
+    return out
+
+
 def _landmarks(parents: np.ndarray, names: Sequence[str] | None) -> tuple[int, int, list[int]]:
     """(pelvis, top of the spine, feet) joint indices from the hierarchy (and names, if given).
 
-    With names, the top is the first joint named ``*head*`` (not ``*end*``) and the feet are the
-    joints named ``*foot*``, ``*toe*`` or ``*ankle*`` (none named: no feet); without, the top is
+    With names, the pelvis is the first joint named ``Hips`` or ``pelvis`` (any case, after a
+    ``prefix:``), the top the first joint named ``*head*`` (not ``*end*``) and the feet the joints
+    below the pelvis named ``*foot*``, ``*toe*`` or ``*ankle*`` (none named: no feet); without
+    names (or none of the pelvis's), the pelvis is the first joint that branches, and the top is
     the chest (the first joint with three children along the largest branch of the pelvis) and
     the feet the ends of the pelvis's other branches."""
     parents = np.asarray(parents, dtype=np.int64)
@@ -151,14 +162,19 @@ def _landmarks(parents: np.ndarray, names: Sequence[str] | None) -> tuple[int, i
     for j, p in enumerate(parents):
         if p >= 0:
             children[int(p)].append(j)
-    pelvis = 0
-    while len(children[pelvis]) == 1:
+    lower = [str(x).lower() for x in names] if names is not None else None
+    # the pelvis by name where there is one (Unreal's root branches into the pelvis and IK bones,
+    # so the first branching joint is not always it), else the first joint that branches
+    named = [j for j in range(n) if lower is not None and children[j]
+             and lower[j].rsplit(":", 1)[-1] in ("hips", "pelvis")]
+    pelvis = named[0] if named else 0
+    while not named and len(children[pelvis]) == 1:
         pelvis = children[pelvis][0]
     if not children[pelvis]:
         raise UpAxisError("the skeleton is a single chain; its up axis cannot be told from it")
     size = _subtree_sizes(parents)
     upper = max(children[pelvis], key=lambda c: size[c])
-    lower = [str(x).lower() for x in names] if names is not None else None
+    below = _descendants(pelvis, children)
     top = None
     if lower is not None:
         heads = [j for j in range(n) if "head" in lower[j] and "end" not in lower[j]]
@@ -168,7 +184,7 @@ def _landmarks(parents: np.ndarray, names: Sequence[str] | None) -> tuple[int, i
         while 0 < len(children[top]) < 3:
             top = max(children[top], key=lambda c: size[c])
     if lower is not None:
-        feet = [j for j in range(n) if any(w in lower[j] for w in _FOOT_WORDS)]
+        feet = [j for j in range(n) if j in below and any(w in lower[j] for w in _FOOT_WORDS)]
     else:
         feet = [_deepest(c, children) for c in children[pelvis] if c != upper]
     if top == pelvis:

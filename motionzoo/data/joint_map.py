@@ -3,15 +3,15 @@
 Exporters name the same joints differently: CMU's 3ds-Max conversion calls the thigh
 ``LeftHip`` and the upper arm ``LeftShoulder``, its MotionBuilder conversion ``LeftUpLeg`` and
 ``LeftArm`` (its ``LeftShoulder`` is the clavicle); Mixamo prefixes every name with
-``mixamorig:``; Bandai-Namco writes ``UpperLeg_L``. With ``joints="shared"`` alone, such a mix
-keeps only the few names that happen to agree (Hips, Neck, Head). A joint map renames every
-file's joints first:
+``mixamorig:``; Bandai-Namco writes ``UpperLeg_L``, Unreal Engine's mannequins ``thigh_l``.
+With ``joints="shared"`` alone, such a mix keeps only the few names that happen to agree (Hips,
+Neck, Head). A joint map renames every file's joints first:
 
 - a built-in map by name: ``"auto"`` (per file, the first naming family that fits, see
   :func:`builtin_joint_maps`), or one family: ``"bandai_namco"``, ``"cmu"`` (both CMU naming
-  variants), ``"lafan1"``, ``"mixamo"``. They rename onto the Mixamo / MotionBuilder names
-  without prefix (:func:`canonical_joint_names`); the maps are data, in ``joint_maps.yaml``
-  beside this module;
+  variants), ``"lafan1"``, ``"mixamo"``, ``"unreal"`` (UE4's and UE5's mannequins). They rename
+  onto the Mixamo / MotionBuilder names without prefix (:func:`canonical_joint_names`); the maps
+  are data, in ``joint_maps.yaml`` beside this module;
 - a mapping ``{name in the file: new name}`` (a dict, or a YAML/JSON file of one): joints it
   does not name keep theirs.
 
@@ -36,6 +36,8 @@ from typing import Any, Mapping, Sequence
 BUILTIN_FILE = Path(__file__).with_name("joint_maps.yaml")
 #: the built-in map that picks a naming family per file
 AUTO = "auto"
+#: the naming families the built-in maps know, as messages name them
+KNOWN_FAMILIES = "CMU, Mixamo, Bandai-Namco, LAFAN1, Unreal Engine"
 
 
 class JointMapError(ValueError):
@@ -159,7 +161,7 @@ def builtin_joint_maps() -> list[str]:
 
     Example:
         >>> builtin_joint_maps()
-        ['auto', 'mixamo', 'bandai_namco', 'cmu', 'lafan1']
+        ['auto', 'mixamo', 'bandai_namco', 'cmu', 'lafan1', 'unreal']
     """
     return [AUTO, *_builtin()[0]]
 

@@ -115,3 +115,122 @@ families:
       names:
         LeftToe: LeftToeBase
         RightToe: RightToeBase
+
+  unreal:
+    # Unreal Engine's mannequins (and tools that export onto them): a static root above the
+    # pelvis, twist and IK bones beside the limbs (they keep their names). UE5's Manny and Quinn
+    # have five spine joints (the clavicles hang from spine_05) and two neck joints
+    - variant: unreal5
+      detect: [spine_05, neck_02]
+      names:
+        root: Root
+        pelvis: Hips
+        spine_01: Spine
+        spine_04: Spine1
+        spine_05: Spine2
+        neck_01: LowerNeck
+        neck_02: Neck
+        head: Head
+        clavicle_l: LeftShoulder
+        upperarm_l: LeftArm
+        lowerarm_l: LeftForeArm
+        hand_l: LeftHand
+        thigh_l: LeftUpLeg
+        calf_l: LeftLeg
+        foot_l: LeftFoot
+        ball_l: LeftToeBase
+        thumb_01_l: LeftHandThumb1
+        thumb_02_l: LeftHandThumb2
+        thumb_03_l: LeftHandThumb3
+        index_01_l: LeftHandIndex1
+        index_02_l: LeftHandIndex2
+        index_03_l: LeftHandIndex3
+        middle_01_l: LeftHandMiddle1
+        middle_02_l: LeftHandMiddle2
+        middle_03_l: LeftHandMiddle3
+        ring_01_l: LeftHandRing1
+        ring_02_l: LeftHandRing2
+        ring_03_l: LeftHandRing3
+        pinky_01_l: LeftHandPinky1
+        pinky_02_l: LeftHandPinky2
+        pinky_03_l: LeftHandPinky3
+        clavicle_r: RightShoulder
+        upperarm_r: RightArm
+        lowerarm_r: RightForeArm
+        hand_r: RightHand
+        thigh_r: RightUpLeg
+        calf_r: RightLeg
+        foot_r: RightFoot
+        ball_r: RightToeBase
+        thumb_01_r: RightHandThumb1
+        thumb_02_r: RightHandThumb2
+        thumb_03_r: RightHandThumb3
+        index_01_r: RightHandIndex1
+        index_02_r: RightHandIndex2
+        index_03_r: RightHandIndex3
+        middle_01_r: RightHandMiddle1
+        middle_02_r: RightHandMiddle2
+        middle_03_r: RightHandMiddle3
+        ring_01_r: RightHandRing1
+        ring_02_r: RightHandRing2
+        ring_03_r: RightHandRing3
+        pinky_01_r: RightHandPinky1
+        pinky_02_r: RightHandPinky2
+        pinky_03_r: RightHandPinky3
+    # UE4's SK_Mannequin: three spine joints (the clavicles hang from spine_03), one neck joint
+    - variant: unreal4
+      detect: [thigh_l, thigh_r, upperarm_l, upperarm_r]
+      names:
+        root: Root
+        pelvis: Hips
+        spine_01: Spine
+        spine_02: Spine1
+        spine_03: Spine2
+        neck_01: Neck
+        head: Head
+        clavicle_l: LeftShoulder
+        upperarm_l: LeftArm
+        lowerarm_l: LeftForeArm
+        hand_l: LeftHand
+        thigh_l: LeftUpLeg
+        calf_l: LeftLeg
+        foot_l: LeftFoot
+        ball_l: LeftToeBase
+        thumb_01_l: LeftHandThumb1
+        thumb_02_l: LeftHandThumb2
+        thumb_03_l: LeftHandThumb3
+        index_01_l: LeftHandIndex1
+        index_02_l: LeftHandIndex2
+        index_03_l: LeftHandIndex3
+        middle_01_l: LeftHandMiddle1
+        middle_02_l: LeftHandMiddle2
+        middle_03_l: LeftHandMiddle3
+        ring_01_l: LeftHandRing1
+        ring_02_l: LeftHandRing2
+        ring_03_l: LeftHandRing3
+        pinky_01_l: LeftHandPinky1
+        pinky_02_l: LeftHandPinky2
+        pinky_03_l: LeftHandPinky3
+        clavicle_r: RightShoulder
+        upperarm_r: RightArm
+        lowerarm_r: RightForeArm
+        hand_r: RightHand
+        thigh_r: RightUpLeg
+        calf_r: RightLeg
+        foot_r: RightFoot
+        ball_r: RightToeBase
+        thumb_01_r: RightHandThumb1
+        thumb_02_r: RightHandThumb2
+        thumb_03_r: RightHandThumb3
+        index_01_r: RightHandIndex1
+        index_02_r: RightHandIndex2
+        index_03_r: RightHandIndex3
+        middle_01_r: RightHandMiddle1
+        middle_02_r: RightHandMiddle2
+        middle_03_r: RightHandMiddle3
+        ring_01_r: RightHandRing1
+        ring_02_r: RightHandRing2
+        ring_03_r: RightHandRing3
+        pinky_01_r: RightHandPinky1
+        pinky_02_r: RightHandPinky2
+        pinky_03_r: RightHandPinky3

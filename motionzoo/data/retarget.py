@@ -1,7 +1,7 @@
 """Retargeting by bone directions: a take of one rig as the motion of another rig's skeleton.
 
 A model carries the skeleton it was trained on (a preset: Bandai-Namco's 22 joints), and a seed
-of another rig (CMU, Mixamo, LAFAN1) has other joints, other proportions and other units. The
+of another rig (CMU, Mixamo, LAFAN1, Unreal Engine) has other joints, other proportions and other units. The
 joints of the known naming families correspond through their canonical names (the ``"auto"``
 joint map, :mod:`motionzoo.data.joint_map`), so a take can be carried over to the model's
 skeleton, frame by frame:
@@ -43,6 +43,8 @@ import warnings
 from typing import Any, Sequence
 
 import numpy as np
+
+from motionzoo.data.joint_map import KNOWN_FAMILIES
 
 __all__ = ["RetargetError", "can_retarget", "retarget", "retarget_joints"]
 
@@ -265,26 +267,40 @@ def _girdle_shapes(P: np.ndarray, skeleton: Any, girdles: list) -> dict[int, np.
 
 
 def _bone_frames(P: np.ndarray, parents: np.ndarray, p: int, first: int, canonical: list[str],
-                 up: str) -> np.ndarray:
-    """(F, 3, 3) frames of joint ``p``'s bone in positions ``P``: columns along the bone, the
-    figure's heading (normal to its thighs' line and the up axis) made normal to it, and their
-    cross product; the pelvis (or a bone of no length up to it): heading, up, left. The joints
-    below ``p`` that the take lacks keep their place in it."""
-    q = p
-    while q != first and np.linalg.norm(P[:, q] - P[:, parents[q]], axis=-1).max() < 1e-9:
-        q = int(parents[q])
+                 up: str, child: int | None = None) -> np.ndarray:
+    """(F, 3, 3) frames of joint ``p``'s rotation in positions ``P``: columns along its bone to
+    ``child`` (a child the take has: an upper arm's elbow for its twist bone), else along the
+    bone that ends at ``p`` (a foot's shin for its toes), the figure's heading (normal to its
+    thighs' line and the up axis) made normal to it, and their cross product; the pelvis (or a
+    bone of no length up to it): heading, up, left. The joints below ``p`` that the take lacks
+    keep their place in it."""
     axis = np.eye(3)["xyz".index(up)]
+    q = p
+    while child is None and q != first and np.linalg.norm(P[:, q] - P[:, parents[q]], axis=-1).max() < 1e-9:
+        q = int(parents[q])
     index = {n: j for j, n in enumerate(canonical)}
     lat = (P[:, index["LeftUpLeg"]] - P[:, index["RightUpLeg"]]
            if "LeftUpLeg" in index and "RightUpLeg" in index
            else np.broadcast_to(np.eye(3)[0], P[:, 0].shape))
     ahead = _unit(np.cross(lat, axis))
-    along = axis if q == first else _unit(P[:, q] - P[:, parents[q]])
+    if child is not None:
+        along = _unit(P[:, child] - P[:, p])
+    else:
+        along = axis if q == first else _unit(P[:, q] - P[:, parents[q]])
     side = ahead - np.sum(ahead * along, axis=-1, keepdims=True) * along
     lost = np.linalg.norm(side, axis=-1) < 1e-6   # the bone along the heading: the up axis instead
     side[lost] = (axis - np.sum(axis * along, axis=-1, keepdims=True) * along)[lost]
     side = _unit(side)
     return np.stack(np.broadcast_arrays(along, side, np.cross(along, side)), axis=-1)
+
+
+def _placed_child(p: int, skeleton: Any, leaves: Sequence[int]) -> int | None:
+    """A child of ``p`` that is not one of ``leaves`` and lies away from it (its bone then turns
+    ``p``'s leaves with it), or None."""
+    offsets = np.asarray(skeleton.offsets)
+    kids = [int(k) for k in np.flatnonzero(np.asarray(skeleton.parents) == p)
+            if k not in leaves and np.linalg.norm(offsets[k]) > 1e-9]
+    return kids[0] if kids else None
 
 
 def _leaf_shapes(leaves: list[int], skeleton: Any, first: int, canonical: list[str], up: str,
@@ -304,7 +320,7 @@ def _leaf_shapes(leaves: list[int], skeleton: Any, first: int, canonical: list[s
         if not keep.any():
             shapes[j] = np.zeros(3)
             continue
-        F = _bone_frames(P, parents, p, first, canonical, up)
+        F = _bone_frames(P, parents, p, first, canonical, up, _placed_child(p, skeleton, leaves))
         local = np.einsum("fij,fi->fj", F[keep], _unit(d[keep])).mean(axis=0)
         shapes[j] = local / max(float(np.linalg.norm(local)), 1e-12)
     return shapes
@@ -390,12 +406,12 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
     if first is None:
         raise RetargetError(f"retarget: {where} ({src.n_joints} joints) has no joint that corresponds to "
                             f"one of the skeleton's ({skeleton.n_joints}: {', '.join(skeleton.names[:4])}, "
-                            f"...) under the known families' names (CMU, Mixamo, Bandai-Namco, LAFAN1)")
+                            f"...) under the known families' names ({KNOWN_FAMILIES})")
     if missing:
         raise RetargetError(
             f"retarget: {where} has no counterpart for {len(missing)} joint(s) of the skeleton "
             f"({', '.join(missing[:6])}{', ...' if len(missing) > 6 else ''}) under the known "
-            f"families' names (CMU, Mixamo, Bandai-Namco, LAFAN1): the rigs do not cover each other")
+            f"families' names ({KNOWN_FAMILIES}): the rigs do not cover each other")
     if reference is not None and list(reference.skeleton.names) != list(skeleton.names):
         raise RetargetError(f"retarget: reference= must be a take on the skeleton (its joints, in "
                             f"order); it has {reference.skeleton.n_joints} joints")
@@ -433,17 +449,27 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
         warnings.warn(f"retarget: {where} has no counterpart for {names}: placed at the angle to "
                       f"their parent's bone that {held} holds them at", stacklevel=2)
     out = np.empty((positions.shape[0], skeleton.n_joints, 3))
+    pelvis = positions[:, corr[first]] * (scale_tgt / scale_src)
+    # the path goes where the target's file can carry it: the pelvis, or where it has no position
+    # channels (Unreal's mannequins: a root that carries the motion) its nearest ancestor that has
+    carried = {first}
+    carrier = first
+    while carrier >= 0 and not any(c.endswith("position") for c in skeleton.channels[carrier]):
+        carrier = int(parents[carrier])
+        carried.add(carrier)
+    if carrier < 0:   # no joint can move: the pelvis alone, as before
+        carried = {first}
     turns: dict[int, np.ndarray] = {}   # chain end -> the rigid turn of its chain, per frame
     for j in range(skeleton.n_joints):   # parents first: each joint from its parent
         p = int(parents[j])
-        if j == first:
-            out[:, j] = positions[:, corr[j]] * (scale_tgt / scale_src)
+        if j in carried:   # the pelvis, and the joints up to the one its path is written on
+            out[:, j] = pelvis + (rest[j] - rest[first])
         elif j in above:
             out[:, j] = rest[j]
         elif j in leaves:   # after the others: their frames need both thighs
             continue
-        elif corr[p] is None and p in above:   # beside the pelvis under a static root: at rest
-            out[:, j] = out[:, p] + skeleton.offsets[j]
+        elif p in above and p != first and None in (corr[p], corr[j]):
+            out[:, j] = out[:, p] + skeleton.offsets[j]   # beside the pelvis under a static root: at rest
         elif j in members or j in chains:   # a piece between joints with counterparts: rigid
             c = members.get(j, j)
             a = chains[c][0]
@@ -462,8 +488,9 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
             out[:, j] = out[:, p] + lengths[j] * unit
     for j in leaves:   # parents first here too: a leaf's parent is placed, or a leaf before it
         p = int(parents[j])
-        out[:, j] = out[:, p] + lengths[j] * np.einsum(
-            "fij,j->fi", _bone_frames(out, parents, p, first, canonical, target_up), leaf_shapes[j])
+        frames = _bone_frames(out, parents, p, first, canonical, target_up,
+                              _placed_child(p, skeleton, leaves))
+        out[:, j] = out[:, p] + lengths[j] * np.einsum("fij,j->fi", frames, leaf_shapes[j])
     # the reference: where its joints carry translation, so do these (bones as long as its)
     return positions_to_bvh(out, skeleton, frame_time=motion.frame_time,
                             reference=False if reference is None else reference)

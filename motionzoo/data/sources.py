@@ -28,6 +28,7 @@ from motionzoo.bvh.ik import consensus_skeleton
 from motionzoo.bvh.skeleton import Skeleton
 from motionzoo.data.cache import PositionCache, file_digest
 from motionzoo.data.framerate import resample
+from motionzoo.data.joint_map import KNOWN_FAMILIES
 from motionzoo.layout import to_features
 
 # reading options that change the positions; part of every cache key
@@ -296,7 +297,7 @@ def _dropped_by_file(skeletons: list[Any], names: list[str], kept: set[str]) -> 
 
 
 _MAP_HINT = ("joint_map='auto' (--joint-map auto), which renames the joints of the known naming "
-             "families (CMU, Mixamo, Bandai-Namco, LAFAN1) onto one set")
+             f"families ({KNOWN_FAMILIES}) onto one set")
 
 
 def _select_joints(skeletons: list[Any], names: list[str], joints: Any, min_shared: float = 0.5,
