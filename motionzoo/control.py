@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from motionzoo.layout import to_joints
+from motionzoo.layout import descendants, to_joints
 
 #: the shortest and longest accepted path (cm); outside them the units are almost surely wrong
 MIN_LENGTH_CM = 50.0
@@ -271,7 +271,7 @@ def _feature_affine(representation: Any, normalizer: Any) -> tuple[np.ndarray, n
 def _foot_groups(representation: Any) -> list[list[int]] | None:
     """Per leg, the kept-joint indices of its foot joints (ankle and toes), or None when the
     rig's feet are not found by name (:func:`motionzoo.feet.find_feet`)."""
-    from motionzoo.feet import FootError, _descendants, find_feet
+    from motionzoo.feet import FootError, find_feet
 
     try:
         feet = find_feet(representation.names, representation.parents)
@@ -280,7 +280,7 @@ def _foot_groups(representation: Any) -> list[list[int]] | None:
     where = {j: i for i, j in enumerate(representation.kept)}
     groups = []
     for ankle in feet.ankles:
-        below = _descendants(feet.parents, int(ankle))
+        below = descendants(feet.parents, int(ankle))
         group = [where[int(j)] for j in feet.joints if below[int(j)] and int(j) in where]
         if group:
             groups.append(group)

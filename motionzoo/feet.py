@@ -71,7 +71,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from motionzoo.layout import check_parents, to_joints
+from motionzoo.layout import check_parents, descendants, to_joints
 
 __all__ = ["Feet", "FootError", "ContactThresholds", "find_feet", "up_index", "contact_thresholds",
            "detect_contacts", "foot_skate", "ground_penetration", "fix_feet", "foot_scores",
@@ -156,19 +156,6 @@ def _foot_word(name: str) -> bool:
     if not words or _EXCLUDE & set(words):
         return False
     return any(_PART.match(w) for w in words)
-
-
-def _descendants(parents: np.ndarray, j: int) -> np.ndarray:
-    """(J,) bool: j and every joint below it (propagated down the tree, vectorised over joints)."""
-    out = np.zeros(parents.size, dtype=bool)
-    out[j] = True
-    has_parent = parents >= 0
-    for _ in range(parents.size):
-        new = out | (has_parent & out[np.maximum(parents, 0)])
-        if (new == out).all():
-            break
-        out = new
-    return out
 
 
 def find_feet(joint_names: Sequence[str] | None, parents: ArrayLike,
@@ -717,8 +704,8 @@ def fix_feet(positions: ArrayLike, parents: ArrayLike, joint_names: Sequence[str
     horiz = _horizontal(th.up)
     for a in ft.ankles:                                        # loop over legs (2), not frames
         knee, hip = _leg(parents, int(a), x)
-        below_a = _descendants(parents, int(a))
-        below_k = _descendants(parents, knee) & ~below_a
+        below_a = descendants(parents, int(a))
+        below_k = descendants(parents, knee) & ~below_a
         target, weight = _lock_targets(x[:, :, a], c[..., col[int(a)]], int(blend), int(keep_frames), horiz)
         new_knee, new_ankle = _two_bone(out[:, :, hip], out[:, :, knee], out[:, :, a], target)
         moved = (weight > 0)[..., None]
@@ -734,7 +721,7 @@ def fix_feet(positions: ArrayLike, parents: ArrayLike, joint_names: Sequence[str
             cap = (np.broadcast_to(th.ground, (x.shape[0],)) + half)[:, None]
             new_toe = _turn_toe(out[:, :, a], out[:, :, t], target, th.up, cap)
             d_toe = np.where((weight > 0)[..., None], new_toe - out[:, :, t], 0.0)
-            out[:, :, _descendants(parents, t)] += d_toe[:, :, None]
+            out[:, :, descendants(parents, t)] += d_toe[:, :, None]
     if not batched:
         out = out[0]
     if out.shape != arr.shape:                              # (…, 3J) in, (…, 3J) out

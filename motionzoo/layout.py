@@ -92,3 +92,25 @@ def check_parents(parents: Any) -> Any:
             f"parents[{j}]: expected -1 or a joint index in [0, {n}) other than {j}, "
             f"found {int(parents[j])}")
     return parents.astype(np.intp)
+
+
+def descendants(parents: Any, j: int) -> Any:
+    """(J,) bool mask: joint ``j`` and every joint below it (propagated down the tree,
+    vectorised over joints).
+
+    Example:
+        >>> descendants([-1, 0, 1, 0], 1).tolist()
+        [False, True, True, False]
+    """
+    import numpy as np
+
+    parents = np.asarray(parents)
+    out = np.zeros(parents.size, dtype=bool)
+    out[j] = True
+    has_parent = parents >= 0
+    for _ in range(parents.size):
+        new = out | (has_parent & out[np.maximum(parents, 0)])
+        if (new == out).all():
+            break
+        out = new
+    return out

@@ -217,7 +217,7 @@ def test_a_run_shapes_other_rigs_takes_by_its_held_out_take(takes, bvh_dir, tmp_
 
 
 def test_the_least_turn_takes_each_direction_onto_the_other():
-    from motionzoo.data.retarget import _align
+    from motionzoo.bvh.ik import _min_rotation as _align  # what retarget turns chains by
 
     rng = np.random.default_rng(0)
     a = rng.normal(size=(200, 3))

@@ -28,6 +28,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from motionzoo.layout import descendants
+
 __all__ = ["UP_AXES", "UpAxisError", "check_up_axis", "common_up_axis", "detect_up_axis", "resolve_up_axis",
            "rotate_positions", "rotate_skeleton", "up_rotation"]
 
@@ -138,15 +140,6 @@ def _deepest(j: int, children: list[list[int]]) -> int:
 _FOOT_WORDS = ("foot", "toe", "ankle")
 
 
-def _descendants(j: int, children: list[list[int]]) -> set[int]:
-    out, todo = set(), list(children[j])
-    while todo:
-        k = todo.pop()
-        out.add(k)
-        todo += children[k]
-    return out
-
-
 def _landmarks(parents: np.ndarray, names: Sequence[str] | None) -> tuple[int, int, list[int]]:
     """(pelvis, top of the spine, feet) joint indices from the hierarchy (and names, if given).
 
@@ -174,7 +167,7 @@ def _landmarks(parents: np.ndarray, names: Sequence[str] | None) -> tuple[int, i
         raise UpAxisError("the skeleton is a single chain; its up axis cannot be told from it")
     size = _subtree_sizes(parents)
     upper = max(children[pelvis], key=lambda c: size[c])
-    below = _descendants(pelvis, children)
+    below = descendants(parents, pelvis)
     top = None
     if lower is not None:
         heads = [j for j in range(n) if "head" in lower[j] and "end" not in lower[j]]
@@ -184,7 +177,7 @@ def _landmarks(parents: np.ndarray, names: Sequence[str] | None) -> tuple[int, i
         while 0 < len(children[top]) < 3:
             top = max(children[top], key=lambda c: size[c])
     if lower is not None:
-        feet = [j for j in range(n) if j in below and any(w in lower[j] for w in _FOOT_WORDS)]
+        feet = [j for j in range(n) if below[j] and j != pelvis and any(w in lower[j] for w in _FOOT_WORDS)]
     else:
         feet = [_deepest(c, children) for c in children[pelvis] if c != upper]
     if top == pelvis:

@@ -44,6 +44,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from motionzoo.bvh.ik import _min_rotation
 from motionzoo.data.joint_map import KNOWN_FAMILIES
 
 __all__ = ["RetargetError", "can_retarget", "retarget", "retarget_joints"]
@@ -135,25 +136,6 @@ def _uncovered(skeleton: Any, corr: list, first: int, above: set) -> tuple[dict,
         else:   # hung from a static root the take has no counterpart of
             refused += [m for m in members if m not in refused]
     return chains, leaves, sorted(refused)
-
-
-def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(F, 3, 3) rotations taking unit vectors ``a`` to ``b`` (each (F, 3) or (3,)) about
-    their common normal (opposite vectors: a half turn about an axis normal to ``a``)."""
-    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
-    v, c = np.cross(a, b), np.sum(a * b, axis=-1)
-    half = c < -1 + 1e-9
-    if np.any(half):   # any normal of a: a x e for the axis a is least along
-        e = np.eye(3)[np.argmin(np.abs(a), axis=-1)]
-        axis = np.cross(a, e)
-        axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
-    K = np.zeros(a.shape[:-1] + (3, 3))
-    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    R = np.eye(3) + K + K @ K / np.maximum(1 + c, 1e-9)[..., None, None]
-    if np.any(half):
-        R[half] = 2 * axis[half, :, None] * axis[half, None, :] - np.eye(3)
-    return R
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -475,7 +457,7 @@ def retarget(motion: Any, target: Any, *, up_axis: str = "auto", target_up: str 
             a = chains[c][0]
             if c not in turns:
                 along = shaped[c] if c in shaped else _unit(positions[:, corr[c]] - positions[:, corr[a]])
-                turns[c] = _align(_unit(rest[c] - rest[a]), along)
+                turns[c] = _min_rotation(_unit(rest[c] - rest[a]), along)
             out[:, j] = out[:, a] + turns[c] @ (rest[j] - rest[a])
         elif j in shaped:
             out[:, j] = out[:, p] + lengths[j] * shaped[j]
